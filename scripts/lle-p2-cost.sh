@@ -2,8 +2,9 @@
 # Cost of one LLE evaluation at the defaults over problem P2: a 5 × 5 grid of cell centres
 # over K1 ∈ [0.5, 1], K2 ∈ [0, 0.5] (Ω = 0.6), evaluated one at a time in one process.
 # Prints per point the LLE, its uncertainty, the averaging time used, RHS calls and the
-# time, then the median, mean and maximum time.
-# Usage: scripts/lle-p2-cost.sh
+# time, then the median, mean and maximum time. Extra arguments go to `worker eval`, e.g.
+# `--lle-method paper` for the presets' estimator (the default is the perturbation one).
+# Usage: scripts/lle-p2-cost.sh [worker eval options]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release -q -p stickslip-worker
@@ -14,7 +15,7 @@ for i in 0 1 2 3 4; do
   for j in 0 1 2 3 4; do
     k1=$(python3 -c "print(0.5 + 0.5 * ($i + 0.5) / 5)")
     k2=$(python3 -c "print(0.5 * ($j + 0.5) / 5)")
-    "$w" eval --set K1="$k1" --set K2="$k2" --set Omega=0.6 >> "$out"
+    "$w" eval --set K1="$k1" --set K2="$k2" --set Omega=0.6 "$@" >> "$out"
     echo >> "$out"
   done
 done

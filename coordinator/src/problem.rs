@@ -226,7 +226,7 @@ pub fn preset(name: &str) -> Result<Problem, ProblemError> {
         },
         vary,
         base,
-        eval: default_eval(qoi),
+        eval: preset_eval(qoi),
         sampler,
         budget,
         initial,
@@ -235,14 +235,25 @@ pub fn preset(name: &str) -> Result<Problem, ProblemError> {
         workers: None,
         mode: Mode::Sync,
         paper,
-        crowding: Crowding::Spec,
+        crowding: Crowding::Authors,
         search: SearchSettings::default(),
     };
     problem.validate()?;
     Ok(problem)
 }
 
-/// Default evaluation settings of a quantity.
+/// Evaluation settings of the presets: LLE problems use the paper's estimator
+/// ([`EvalSettings::paper`]), which made the paper's maps.
+pub fn preset_eval(qoi: Qoi) -> EvalSettings {
+    match qoi {
+        Qoi::StickingTime => EvalSettings::sticking_only(),
+        Qoi::Lle => EvalSettings::paper(),
+    }
+}
+
+/// Default evaluation settings of a quantity in a custom problem: for the LLE the
+/// small-δ perturbation estimator on the adaptive integration (better converged than the
+/// paper's; `lle_method = "paper"` selects that one).
 pub fn default_eval(qoi: Qoi) -> EvalSettings {
     match qoi {
         Qoi::StickingTime => EvalSettings::sticking_only(),
@@ -429,7 +440,9 @@ struct RawEvaluation {
     atol: Option<f64>,
     window: Option<[f64; 2]>,
     threshold: Option<f64>,
+    lle_method: Option<String>,
     delta: Option<f64>,
+    map_step: Option<f64>,
     t_transient: Option<f64>,
     t_average: Option<f64>,
     blocks: Option<usize>,
@@ -480,7 +493,7 @@ pub fn from_toml(text: &str) -> Result<Problem, ProblemError> {
                 mode: Mode::Sync,
                 reference_size: 10000,
                 paper: None,
-                crowding: Crowding::Spec,
+                crowding: Crowding::Authors,
                 search: SearchSettings::default(),
             }
         }
@@ -560,10 +573,11 @@ pub fn from_toml(text: &str) -> Result<Problem, ProblemError> {
         if let Some(v) = e.threshold {
             ev.sticking.v_threshold = v;
         }
-        let lyap = [e.delta, e.t_transient, e.t_average]
+        let lyap = [e.delta, e.map_step, e.t_transient, e.t_average]
             .iter()
             .any(Option::is_some)
-            || e.blocks.is_some();
+            || e.blocks.is_some()
+            || e.lle_method.is_some();
         if lyap {
             let Some(l) = ev.lyapunov.as_mut() else {
                 return Err(setting(
@@ -571,9 +585,27 @@ pub fn from_toml(text: &str) -> Result<Problem, ProblemError> {
                     "Lyapunov settings given for a sticking-time study",
                 ));
             };
-            if let Some(v) = e.delta {
-                l.method = Method::Perturbation { delta: v };
+            if let Some(m) = e.lle_method.as_deref() {
+                // A change of estimator brings that estimator's defaults along.
+                let fresh = match m {
+                    "paper" => worker::lyapunov::LyapunovSettings::paper(),
+                    "perturbation" => worker::lyapunov::LyapunovSettings::default(),
+                    "tangent" => worker::lyapunov::LyapunovSettings {
+                        method: Method::Tangent,
+                        ..Default::default()
+                    },
+                    _ => {
+                        return Err(setting(
+                            "evaluation.lle_method",
+                            format!("'{m}' is not paper, perturbation or tangent"),
+                        ))
+                    }
+                };
+                if fresh.method.name() != l.method.name() {
+                    *l = fresh;
+                }
             }
+            l.method = apply_estimator(l.method, e.delta, e.map_step)?;
             if let Some(v) = e.t_transient {
                 l.t_transient = v;
             }
@@ -587,6 +619,41 @@ pub fn from_toml(text: &str) -> Result<Problem, ProblemError> {
     }
     p.validate()?;
     Ok(p)
+}
+
+/// `method` with a perturbation size and map step given for it; an option the method does
+/// not use is an error.
+pub fn apply_estimator(
+    method: Method,
+    delta: Option<f64>,
+    map_step: Option<f64>,
+) -> Result<Method, ProblemError> {
+    Ok(match method {
+        Method::AxisJacobian { delta: d, step } => Method::AxisJacobian {
+            delta: delta.unwrap_or(d),
+            step: map_step.unwrap_or(step),
+        },
+        Method::Perturbation { delta: d } => {
+            if map_step.is_some() {
+                return Err(setting(
+                    "evaluation.map_step",
+                    "applies to lle_method = \"paper\" only",
+                ));
+            }
+            Method::Perturbation {
+                delta: delta.unwrap_or(d),
+            }
+        }
+        Method::Tangent => {
+            if delta.is_some() || map_step.is_some() {
+                return Err(setting(
+                    "evaluation",
+                    "delta and map_step do not apply to the tangent method",
+                ));
+            }
+            Method::Tangent
+        }
+    })
 }
 
 fn parse_qoi(s: &str) -> Result<Qoi, ProblemError> {
@@ -703,10 +770,105 @@ mod tests {
                 "preset = \"P0\"\n[evaluation]\ndelta = 1e-6\n",
                 "sticking-time study",
             ),
+            (
+                "preset = \"P1\"\n[evaluation]\nlle_method = \"wolf\"\n",
+                "'wolf' is not paper, perturbation or tangent",
+            ),
+            (
+                "preset = \"P1\"\n[evaluation]\nlle_method = \"perturbation\"\nmap_step = 0.01\n",
+                "map_step",
+            ),
+            (
+                "preset = \"P1\"\n[evaluation]\nmap_step = 0.0\n",
+                "map_step",
+            ),
+            (
+                "preset = \"P1\"\n[evaluation]\nlle_method = \"tangent\"\n",
+                "no analytic Jacobian",
+            ),
         ];
         for (text, msg) in bad {
             let e = from_toml(text).unwrap_err().to_string();
             assert!(e.contains(msg), "{text:?}: '{e}' lacks '{msg}'");
+        }
+    }
+
+    #[test]
+    fn presets_use_the_paper_estimator_and_files_can_choose() {
+        use worker::lyapunov::{LyapunovSettings, Method};
+        for name in ["P1", "P2", "P3", "P4", "P5"] {
+            let p = preset(name).unwrap();
+            assert_eq!(p.eval.lyapunov, Some(LyapunovSettings::paper()), "{name}");
+            assert_eq!(p.crowding, Crowding::Authors, "{name}");
+        }
+        assert_eq!(preset("P0").unwrap().eval.lyapunov, None);
+        let p =
+            from_toml("preset = \"P2\"\n[evaluation]\nlle_method = \"perturbation\"\n").unwrap();
+        assert_eq!(p.eval.lyapunov, Some(LyapunovSettings::default()));
+        let p =
+            from_toml("preset = \"P2\"\n[evaluation]\ndelta = 2e-4\nmap_step = 0.0025\n").unwrap();
+        let l = p.eval.lyapunov.unwrap();
+        assert_eq!(
+            l.method,
+            Method::AxisJacobian {
+                delta: 2e-4,
+                step: 0.0025
+            }
+        );
+        assert_eq!(l.t_average, LyapunovSettings::paper().t_average);
+        // A custom problem defaults to the better-converged small-δ estimator.
+        let c = from_toml("qoi = \"lle\"\n[vary]\nK2 = [0.0, 0.4]\n").unwrap();
+        assert_eq!(c.eval.lyapunov, Some(LyapunovSettings::default()));
+        let c = from_toml(
+            "qoi = \"lle\"\n[vary]\nK2 = [0.0, 0.4]\n[evaluation]\nlle_method = \"paper\"\n",
+        )
+        .unwrap();
+        assert_eq!(c.eval.lyapunov, Some(LyapunovSettings::paper()));
+        // The estimator is part of the reference key.
+        let a = preset("P2").unwrap();
+        let mut b = a.clone();
+        b.eval.lyapunov = Some(LyapunovSettings::default());
+        assert_ne!(fnv1a(&a.reference_key(100)), fnv1a(&b.reference_key(100)));
+        let mut c = a.clone();
+        if let Some(l) = c.eval.lyapunov.as_mut() {
+            l.method = Method::AxisJacobian {
+                delta: 1e-4,
+                step: 0.0025,
+            };
+        }
+        assert_ne!(fnv1a(&a.reference_key(100)), fnv1a(&c.reference_key(100)));
+    }
+
+    /// The reference sets shipped under `data/reference` for the perturbation-estimator
+    /// variants were computed before protocol version 2 renamed the estimator field of the
+    /// settings (`delta: Some(δ)` → `method: Perturbation { delta: δ }`), under the names
+    /// P1-5000-ac89ef85ef04301a, P2-10000-5f91f52b0312772a and P2z-10000-8ad10e67c7754bd4.
+    /// Those hashes of the old spelling of today's settings prove that the renamed files
+    /// hold values computed with exactly the settings of these problem files.
+    #[test]
+    fn renamed_perturbation_references_hold_these_settings() {
+        for (text, size, old) in [
+            (
+                include_str!("../../docs/p1-perturbation.toml"),
+                5000,
+                0xac89ef85ef04301a_u64,
+            ),
+            (
+                include_str!("../../docs/p2-perturbation.toml"),
+                10000,
+                0x5f91f52b0312772a,
+            ),
+            (
+                include_str!("../../docs/p2z.toml"),
+                10000,
+                0x8ad10e67c7754bd4,
+            ),
+        ] {
+            let p = from_toml(text).unwrap();
+            let key = p.reference_key(size);
+            let legacy = key.replace("method: Perturbation { delta: 1e-6 }", "delta: Some(1e-6)");
+            assert_ne!(key, legacy, "{}", p.name);
+            assert_eq!(fnv1a(&legacy), old, "{}: {legacy}", p.name);
         }
     }
 

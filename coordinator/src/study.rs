@@ -211,6 +211,25 @@ pub fn sampler_name(k: SamplerKind) -> &'static str {
     }
 }
 
+/// Journals written before protocol version 2 record the Lyapunov estimator as an optional
+/// perturbation size (`"delta": 1e-6`, or `null` for the tangent method); map it to the
+/// `method` of today's settings so that those studies still resume.
+fn upgrade_eval_json(eval: &Value) -> Value {
+    let mut e = eval.clone();
+    if let Some(l) = e.get_mut("lyapunov").and_then(Value::as_object_mut) {
+        if !l.contains_key("method") {
+            if let Some(d) = l.remove("delta") {
+                let method = match d.as_f64() {
+                    Some(delta) => json!({"Perturbation": {"delta": delta}}),
+                    None => json!("Tangent"),
+                };
+                l.insert("method".into(), method);
+            }
+        }
+    }
+    e
+}
+
 /// The problem back from its journal record.
 pub fn problem_from_json(v: &Value) -> Result<Problem, String> {
     let s = |k: &str| v[k].as_str().ok_or(format!("missing {k}"));
@@ -245,7 +264,7 @@ pub fn problem_from_json(v: &Value) -> Result<Problem, String> {
         );
     }
     let wire: protocol::messages::EvalSettings =
-        serde_json::from_value(v["eval"].clone()).map_err(|e| e.to_string())?;
+        serde_json::from_value(upgrade_eval_json(&v["eval"])).map_err(|e| e.to_string())?;
     let eval = settings_from_wire(&wire).map_err(|e| e.to_string())?;
     let paper = match (&v["paper"]["ap_positive"], &v["paper"]["mae"]) {
         (Value::Number(p), _) => Some(PaperFigures::Classification {
@@ -1149,6 +1168,23 @@ fn write_plots(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A journal written before protocol version 2 carried `"delta"` where today's has
+    /// `"method"`; it still resumes, with the estimator it was run with.
+    #[test]
+    fn journals_of_protocol_version_1_still_resume() {
+        let mut p = crate::problem::preset("P2").unwrap();
+        p.eval.lyapunov = Some(worker::lyapunov::LyapunovSettings::default());
+        let mut v = problem_to_json(&p);
+        let l = v["eval"]["lyapunov"].as_object_mut().unwrap();
+        assert!(l.remove("method").is_some());
+        l.insert("delta".into(), json!(1e-6));
+        assert_eq!(problem_from_json(&v).unwrap(), p);
+        let l = v["eval"]["lyapunov"].as_object_mut().unwrap();
+        l.insert("delta".into(), Value::Null);
+        let e = problem_from_json(&v).unwrap_err();
+        assert!(e.contains("analytic Jacobian"), "{e}");
+    }
 
     /// Every preset, and one with a non-default search, comes back from its journal record
     /// unchanged (resume depends on it).

@@ -177,7 +177,7 @@ mod tests {
                 root_tolerance: 1e-13,
                 lyapunov: Some(LyapunovSettings {
                     spectrum: false,
-                    delta: Some(1e-6),
+                    method: LyapunovMethod::Perturbation { delta: 1e-6 },
                     t_transient: 200.0,
                     t_average: 2000.0,
                     blocks: 20,
@@ -197,7 +197,7 @@ mod tests {
     fn fixed_wire_format() {
         // Frozen byte vectors: if one of these changes, the wire format changed and
         // PROTOCOL_VERSION must be bumped.
-        assert_eq!(hex(&encode(&Message::Shutdown).unwrap()), "53534c50010004");
+        assert_eq!(hex(&encode(&Message::Shutdown).unwrap()), "53534c50020004");
         let hb = Message::Heartbeat(Heartbeat {
             worker_id: 3,
             in_flight: 1,
@@ -205,12 +205,12 @@ mod tests {
         });
         assert_eq!(
             hex(&encode(&hb).unwrap()),
-            "53534c5001000303 01fb2c01".replace(' ', "")
+            "53534c5002000303 01fb2c01".replace(' ', "")
         );
         let hello = Message::Hello(Hello {
             worker_id: 2,
             pid: 70000,
-            protocol: 1,
+            protocol: 2,
             capabilities: Capabilities {
                 lle: true,
                 spectrum: true,
@@ -219,12 +219,12 @@ mod tests {
         });
         assert_eq!(
             hex(&encode(&hello).unwrap()),
-            "53534c5001000002fc70110100010101 02".replace(' ', "")
+            "53534c5002000002fc70110100020101 02".replace(' ', "")
         );
         let task = encode(&sample_task()).unwrap();
         assert_eq!(
             &task[..8],
-            &[0x53, 0x53, 0x4c, 0x50, 0x01, 0x00, 0x01, 0x07]
+            &[0x53, 0x53, 0x4c, 0x50, 0x02, 0x00, 0x01, 0x07]
         );
         // The first parameter, M = 1.0, as IEEE-754 little-endian bytes after the attempt.
         assert_eq!(&task[9..17], &1.0f64.to_le_bytes());
@@ -262,9 +262,9 @@ mod tests {
             Err(DecodeError::BadMagic { .. })
         ));
         assert_eq!(
-            decode(b"SSLP\x02\x00\x04"),
+            decode(b"SSLP\x01\x00\x04"),
             Err(DecodeError::Version {
-                found: 2,
+                found: 1,
                 expected: PROTOCOL_VERSION
             })
         );

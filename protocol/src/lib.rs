@@ -10,4 +10,7 @@ pub mod transport;
 
 /// Version of the wire protocol; a frame of another version is rejected before its body is
 /// read.
-pub const PROTOCOL_VERSION: u16 = 1;
+///
+/// History: 2 — `LyapunovSettings::method` (the paper's axis-Jacobian estimator) replaced
+/// the optional perturbation size.
+pub const PROTOCOL_VERSION: u16 = 2;

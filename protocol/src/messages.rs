@@ -140,8 +140,8 @@ pub struct EvalSettings {
 pub struct LyapunovSettings {
     /// All exponents (`true`) or the largest only.
     pub spectrum: bool,
-    /// Perturbation size; `None` selects the exact tangent method.
-    pub delta: Option<f64>,
+    /// Estimator of the linearised dynamics.
+    pub method: LyapunovMethod,
     /// Transient (s).
     pub t_transient: f64,
     /// Longest averaging time (s).
@@ -154,6 +154,25 @@ pub struct LyapunovSettings {
     pub max_growth: f64,
     /// Step-size control on the reference only (`true`) or on every component.
     pub control_reference_only: bool,
+}
+
+/// Estimator of the linearised dynamics in a Lyapunov estimate.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum LyapunovMethod {
+    /// Perturbed trajectories along the frame, perturbation size `delta`.
+    Perturbation {
+        /// Euclidean size of the perturbation.
+        delta: f64,
+    },
+    /// Exact variational equations.
+    Tangent,
+    /// The paper's estimator: fixed-step map, Jacobian along the coordinate axes.
+    AxisJacobian {
+        /// Perturbation of every component.
+        delta: f64,
+        /// Map step (s).
+        step: f64,
+    },
 }
 
 /// The outcome of one task.

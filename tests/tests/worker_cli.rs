@@ -44,6 +44,52 @@ fn eval_prints_json_matching_the_library() {
 }
 
 #[test]
+fn eval_with_the_paper_estimator_reports_it_and_matches_the_library() {
+    let out = run(
+        "worker",
+        &[
+            "eval",
+            "--set",
+            "Omega=0.3",
+            "--set",
+            "K1=1",
+            "--set",
+            "K2=0",
+            "--lle-method",
+            "paper",
+            "--t-average",
+            "200",
+            "--blocks",
+            "5",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let l = &v["settings"]["lyapunov"];
+    assert_eq!(l["method"], "paper");
+    assert_eq!(l["delta"].as_f64(), Some(1e-4));
+    assert_eq!(l["map_step"].as_f64(), Some(0.005));
+    let mut raw = worker::params::RawParams::default();
+    raw.set_assignment("Omega=0.3").unwrap();
+    raw.set_assignment("K1=1").unwrap();
+    raw.set_assignment("K2=0").unwrap();
+    let mut settings = worker::eval::EvalSettings::paper();
+    if let Some(l) = settings.lyapunov.as_mut() {
+        l.t_average = 200.0;
+        l.blocks = 5;
+    }
+    let lib = worker::eval::evaluate(&raw.check().unwrap(), &settings).unwrap();
+    assert_eq!(
+        v["lle"]["value"].as_f64().map(f64::to_bits),
+        lib.lyapunov.map(|l| l.lle().to_bits())
+    );
+}
+
+#[test]
 fn invalid_input_exits_2_with_a_message_and_no_output() {
     let cases: &[(&[&str], &str)] = &[
         (&["eval", "--set", "K9=1"], "unknown parameter 'K9'"),
@@ -57,6 +103,30 @@ fn invalid_input_exits_2_with_a_message_and_no_output() {
         (&["eval", "--delta", "0"], "delta"),
         (&["eval", "--blocks", "1"], "blocks"),
         (&["eval", "--t-average", "-5"], "t_average"),
+        (&["eval", "--lle-method", "wolf"], "invalid value 'wolf'"),
+        (
+            &["eval", "--lle-method", "paper", "--map-step", "0"],
+            "map_step",
+        ),
+        (
+            &["eval", "--lle-method", "paper", "--map-step", "2"],
+            "map_step",
+        ),
+        (&["eval", "--lle-method", "paper", "--delta", "1"], "delta"),
+        (
+            &["eval", "--lle-method", "paper", "--t-average", "801.001"],
+            "whole number of map steps",
+        ),
+        (&["eval", "--map-step", "0.01"], "--lle-method paper only"),
+        (
+            &["eval", "--lle-method", "tangent", "--delta", "1e-4"],
+            "do not apply",
+        ),
+        (
+            &["eval", "--no-lle", "--lle-method", "paper"],
+            "--no-lle conflicts",
+        ),
+        (&["eval", "--lle-method", "tangent"], "analytic Jacobian"),
     ];
     for (args, msg) in cases {
         let out = run("worker", args);

@@ -1,7 +1,9 @@
 //! The `worker` command line: evaluate one point, or write a trajectory, in-process.
 
 use crate::eval::{evaluate, EvalSettings};
-use crate::lyapunov::{EarlyStop, ErrorControl, LyapunovSettings, Method, Mode};
+use crate::lyapunov::{
+    EarlyStop, ErrorControl, LyapunovSettings, Method, Mode, PAPER_DELTA, PAPER_MAP_STEP,
+};
 use crate::ode::SolverOptions;
 use crate::params::{ParamName, Params, RawParams, ZConvention};
 use crate::sticking::StickingSettings;
@@ -199,38 +201,121 @@ pub struct LyapunovArgs {
     /// Measure the sticking time only (no Lyapunov exponent).
     #[arg(long)]
     no_lle: bool,
-    /// Estimate the whole spectrum (2n perturbed trajectories) instead of the largest
-    /// exponent alone (2 trajectories).
+    /// Estimate the whole spectrum instead of the largest exponent alone.
     #[arg(long)]
     spectrum: bool,
-    /// Perturbation size δ of the finite-difference Jacobian.
-    #[arg(long, allow_negative_numbers = true, default_value_t = default_delta())]
-    delta: f64,
-    /// Transient discarded before averaging (s).
-    #[arg(long, allow_negative_numbers = true, default_value_t = LyapunovSettings::default().t_transient)]
-    t_transient: f64,
-    /// Averaging time after the transient (s).
-    #[arg(long, allow_negative_numbers = true, default_value_t = LyapunovSettings::default().t_average)]
-    t_average: f64,
-    /// Blocks of the averaging time whose spread gives the uncertainty.
-    #[arg(long, default_value_t = LyapunovSettings::default().blocks)]
-    blocks: usize,
+    #[command(flatten)]
+    estimator: EstimatorArgs,
+    /// Transient discarded before averaging (s) [default: 200].
+    #[arg(long, allow_negative_numbers = true)]
+    t_transient: Option<f64>,
+    /// Averaging time after the transient (s) [default: 2000 (perturbation, tangent), 800
+    /// (paper)].
+    #[arg(long, allow_negative_numbers = true)]
+    t_average: Option<f64>,
+    /// Blocks of the averaging time whose spread gives the uncertainty [default: 20].
+    #[arg(long)]
+    blocks: Option<usize>,
     /// Re-orthonormalise once a perturbation has grown or shrunk by this factor (1: after
-    /// every step).
+    /// every step; the flow estimators only, the paper's does it every step).
     #[arg(long, allow_negative_numbers = true, default_value_t = LyapunovSettings::default().max_growth)]
     max_growth: f64,
     /// Always average the whole --t-average (no early stop once the sign is clear).
-    #[arg(long)]
+    #[arg(long, conflicts_with_all = ["min_blocks", "confidence"])]
     fixed_time: bool,
-    /// Early stop: blocks always averaged before the stopping rule applies.
-    #[arg(long, default_value_t = default_early_stop().min_blocks)]
-    min_blocks: usize,
-    /// Early stop: stop when |LLE| exceeds this many standard errors.
-    #[arg(long, allow_negative_numbers = true, default_value_t = default_early_stop().confidence)]
-    confidence: f64,
+    /// Early stop: blocks always averaged before the stopping rule applies [default: 4;
+    /// paper: 5].
+    #[arg(long)]
+    min_blocks: Option<usize>,
+    /// Early stop: stop when |LLE| exceeds this many standard errors [default: 4; paper: 5].
+    #[arg(long, allow_negative_numbers = true)]
+    confidence: Option<f64>,
     /// Step-size control on the reference trajectory only, or on every perturbed copy too.
     #[arg(long, value_enum, default_value_t = ControlArg::Reference)]
     control: ControlArg,
+}
+
+/// Which Lyapunov estimator, with its perturbation and map step: shared by every command
+/// that evaluates points (`coordinator run` and `reference` apply it over a problem's own).
+#[derive(Debug, Clone, Default, Args)]
+pub struct EstimatorArgs {
+    /// Lyapunov estimator: `paper` (the paper's: fixed-step RK4 map, Jacobian along the
+    /// coordinate axes, δ = 1e-4 on every component; the presets P1–P5 use it),
+    /// `perturbation` (perturbed trajectories along the frame on the adaptive integration,
+    /// δ = 1e-6: the small-δ exponent, better converged) or `tangent` (exact variational
+    /// equations; systems with a Jacobian only, not the oscillator) [default: perturbation;
+    /// a problem's own for `coordinator run`/`reference`].
+    #[arg(long, value_enum)]
+    pub lle_method: Option<MethodArg>,
+    /// Perturbation size δ [default: 1e-4 (paper), 1e-6 (perturbation)].
+    #[arg(long, allow_negative_numbers = true)]
+    pub delta: Option<f64>,
+    /// Fixed step of the paper estimator's one-step map (s) [default: 0.005].
+    #[arg(long, allow_negative_numbers = true)]
+    pub map_step: Option<f64>,
+}
+
+/// Command-line form of [`Method`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum MethodArg {
+    /// The paper's axis-Jacobian map estimator.
+    Paper,
+    /// Perturbed trajectories along the frame.
+    Perturbation,
+    /// Exact variational equations.
+    Tangent,
+}
+
+impl EstimatorArgs {
+    /// `current` with the given overrides; `--delta`/`--map-step` that the chosen method does
+    /// not use are usage errors.
+    pub fn apply(&self, current: Method) -> Result<Method, CliError> {
+        let kind = self.lle_method.unwrap_or(match current {
+            Method::Perturbation { .. } => MethodArg::Perturbation,
+            Method::Tangent => MethodArg::Tangent,
+            Method::AxisJacobian { .. } => MethodArg::Paper,
+        });
+        let method = match kind {
+            MethodArg::Paper => {
+                let (d0, h0) = match current {
+                    Method::AxisJacobian { delta, step } => (delta, step),
+                    _ => (PAPER_DELTA, PAPER_MAP_STEP),
+                };
+                Method::AxisJacobian {
+                    delta: self.delta.unwrap_or(d0),
+                    step: self.map_step.unwrap_or(h0),
+                }
+            }
+            MethodArg::Perturbation => {
+                if self.map_step.is_some() {
+                    return Err(usage(anyhow::anyhow!(
+                        "--map-step applies to --lle-method paper only"
+                    )));
+                }
+                let d0 = match current {
+                    Method::Perturbation { delta } => delta,
+                    _ => 1e-6,
+                };
+                Method::Perturbation {
+                    delta: self.delta.unwrap_or(d0),
+                }
+            }
+            MethodArg::Tangent => {
+                if self.delta.is_some() || self.map_step.is_some() {
+                    return Err(usage(anyhow::anyhow!(
+                        "--delta and --map-step do not apply to --lle-method tangent"
+                    )));
+                }
+                Method::Tangent
+            }
+        };
+        Ok(method)
+    }
+
+    /// Whether any option was given.
+    pub fn any(&self) -> bool {
+        self.lle_method.is_some() || self.delta.is_some() || self.map_step.is_some()
+    }
 }
 
 /// Command-line form of [`ErrorControl`].
@@ -249,36 +334,57 @@ fn default_early_stop() -> EarlyStop {
     })
 }
 
-fn default_delta() -> f64 {
-    match LyapunovSettings::default().method {
-        Method::Perturbation { delta } => delta,
-        Method::Tangent => 1e-4,
-    }
-}
-
 impl LyapunovArgs {
-    /// The Lyapunov settings, or `None` with `--no-lle`.
-    pub fn settings(&self) -> Option<LyapunovSettings> {
-        (!self.no_lle).then(|| LyapunovSettings {
+    /// The Lyapunov settings, or `None` with `--no-lle`: the chosen method's defaults
+    /// ([`LyapunovSettings::paper`] or [`LyapunovSettings::default`]) with the options given.
+    pub fn settings(&self) -> Result<Option<LyapunovSettings>, CliError> {
+        if self.no_lle {
+            if self.estimator.any() {
+                return Err(usage(anyhow::anyhow!(
+                    "--no-lle conflicts with --lle-method, --delta and --map-step"
+                )));
+            }
+            return Ok(None);
+        }
+        let base = match self.estimator.lle_method {
+            Some(MethodArg::Paper) => LyapunovSettings::paper(),
+            _ => LyapunovSettings::default(),
+        };
+        let method = self.estimator.apply(base.method)?;
+        if method == Method::Tangent {
+            return Err(usage(anyhow::anyhow!(
+                "--lle-method tangent needs an analytic Jacobian, which the friction oscillator \
+                 does not provide (its friction law is non-smooth): use paper or perturbation"
+            )));
+        }
+        let early_stop = if self.fixed_time {
+            None
+        } else if self.min_blocks.is_some() || self.confidence.is_some() {
+            let d = base.early_stop.unwrap_or_else(default_early_stop);
+            Some(EarlyStop {
+                min_blocks: self.min_blocks.unwrap_or(d.min_blocks),
+                confidence: self.confidence.unwrap_or(d.confidence),
+            })
+        } else {
+            base.early_stop
+        };
+        Ok(Some(LyapunovSettings {
             mode: if self.spectrum {
                 Mode::Spectrum
             } else {
                 Mode::Largest
             },
-            method: Method::Perturbation { delta: self.delta },
-            t_transient: self.t_transient,
-            t_average: self.t_average,
-            blocks: self.blocks,
+            method,
+            t_transient: self.t_transient.unwrap_or(base.t_transient),
+            t_average: self.t_average.unwrap_or(base.t_average),
+            blocks: self.blocks.unwrap_or(base.blocks),
             max_growth: self.max_growth,
-            early_stop: (!self.fixed_time).then_some(EarlyStop {
-                min_blocks: self.min_blocks,
-                confidence: self.confidence,
-            }),
+            early_stop,
             control: match self.control {
                 ControlArg::Reference => ErrorControl::Reference,
                 ControlArg::All => ErrorControl::All,
             },
-        })
+        }))
     }
 }
 
@@ -370,7 +476,7 @@ pub fn eval_settings(
     sticking: &StickingArgs,
     lyapunov: &LyapunovArgs,
 ) -> Result<EvalSettings, CliError> {
-    let lyapunov = lyapunov.settings();
+    let lyapunov = lyapunov.settings()?;
     let settings = EvalSettings {
         solver: solver.options(solver_defaults(&lyapunov)),
         lyapunov,
@@ -425,13 +531,18 @@ fn settings_json(s: &EvalSettings) -> serde_json::Value {
         "threshold": s.sticking.v_threshold,
     });
     if let Some(l) = &s.lyapunov {
-        let delta = match l.method {
-            Method::Perturbation { delta } => serde_json::json!(delta),
-            Method::Tangent => serde_json::Value::Null,
+        let (delta, step) = match l.method {
+            Method::Perturbation { delta } => (serde_json::json!(delta), serde_json::Value::Null),
+            Method::Tangent => (serde_json::Value::Null, serde_json::Value::Null),
+            Method::AxisJacobian { delta, step } => {
+                (serde_json::json!(delta), serde_json::json!(step))
+            }
         };
         v["lyapunov"] = serde_json::json!({
+            "method": l.method.name(),
             "mode": match l.mode { Mode::Largest => "largest", Mode::Spectrum => "spectrum" },
             "delta": delta,
+            "map_step": step,
             "t_transient": l.t_transient,
             "t_average": l.t_average,
             "blocks": l.blocks,
@@ -508,7 +619,7 @@ fn scan(a: ScanArgs) -> Result<(), CliError> {
         })
         .collect::<Result<_, _>>()
         .map_err(usage)?;
-    let lyapunov = a.lyapunov.settings();
+    let lyapunov = a.lyapunov.settings()?;
     let settings = EvalSettings {
         solver: a.solver.options(solver_defaults(&lyapunov)),
         lyapunov,

@@ -52,6 +52,15 @@ impl Default for EvalSettings {
 }
 
 impl EvalSettings {
+    /// Sticking time and the LLE by the paper's estimator ([`LyapunovSettings::paper`]), as
+    /// the presets P1–P5 use it.
+    pub fn paper() -> Self {
+        Self {
+            lyapunov: Some(LyapunovSettings::paper()),
+            ..Self::default()
+        }
+    }
+
     /// Sticking time only, at the tighter default tolerances of [`SolverOptions::default`]
     /// (rtol 1e-8, atol 1e-10: converged to ~1e-5 s).
     pub fn sticking_only() -> Self {
@@ -121,6 +130,24 @@ pub fn evaluate(p: &Params, s: &EvalSettings) -> Result<Evaluation, EvalError> {
     };
     s.sticking.validate()?;
     let start = Instant::now();
+    if let lyapunov::Method::AxisJacobian { .. } = ls.method {
+        // The paper's map estimator runs on its own fixed-step trajectory; the sticking time
+        // keeps its adaptive, event-located measurement on a separate integration.
+        let sticking = sticking_time(p, s)?;
+        let est =
+            lyapunov::estimate_exponents(Oscillator::new(*p), 0.0, &INITIAL_STATE, ls, &s.solver)?;
+        let stats = Stats {
+            accepted: sticking.stats.accepted + est.stats.accepted,
+            rejected: sticking.stats.rejected + est.stats.rejected,
+            rhs_calls: sticking.stats.rhs_calls + est.stats.rhs_calls,
+        };
+        return Ok(Evaluation {
+            sticking_time: sticking.sticking_time,
+            stats,
+            lyapunov: Some(est),
+            seconds: start.elapsed().as_secs_f64(),
+        });
+    }
     let mut meter = StickingMeter::new(s.sticking, s.roots);
     let v0 = p.v0;
     let t_start = s.sticking.t_start;

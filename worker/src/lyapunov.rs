@@ -11,6 +11,8 @@
 use crate::ode::{Dopri5, OdeError, SolverOptions, Stats, StepStatus};
 use crate::system::DynamicalSystem;
 
+mod map;
+
 /// Largest state dimension supported by the exact tangent method (stack buffer for `J`).
 pub const MAX_TANGENT_DIM: usize = 16;
 
@@ -37,6 +39,41 @@ pub enum Method {
     },
     /// Variational equations `Φ' = J(t, x) Φ` with the system's analytic Jacobian.
     Tangent,
+    /// The paper's estimator (module `map`): the one-step map of classical RK4 with fixed
+    /// step `step`, its Jacobian by central differences along the coordinate axes with
+    /// perturbation `delta` on every component, Gram–Schmidt after every step. A finite-δ
+    /// estimate (δ = 1e-4 smooths the friction law), not the small-δ limit of the other two.
+    AxisJacobian {
+        /// Perturbation of every state component.
+        delta: f64,
+        /// Fixed step `h` of the one-step map (s).
+        step: f64,
+    },
+}
+
+/// The paper's perturbation of every state component, `Δ = 1e-4 [1, 1, 1]ᵀ`.
+pub const PAPER_DELTA: f64 = 1e-4;
+
+/// Step of the paper estimator's one-step map (s); the paper names none.
+pub const PAPER_MAP_STEP: f64 = 0.005;
+
+impl Method {
+    /// The paper's estimator at the paper's perturbation (`Δ = 1e-4 [1, 1, 1]ᵀ`) and the
+    /// map step `h = 0.005 s` (the paper names none; at 0.01 s RK4 is unstable on the
+    /// bristle dynamics).
+    pub const PAPER: Method = Method::AxisJacobian {
+        delta: PAPER_DELTA,
+        step: PAPER_MAP_STEP,
+    };
+
+    /// Name used on command lines and in files: `paper`, `perturbation` or `tangent`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Method::Perturbation { .. } => "perturbation",
+            Method::Tangent => "tangent",
+            Method::AxisJacobian { .. } => "paper",
+        }
+    }
 }
 
 /// Settings of one estimate.
@@ -135,19 +172,60 @@ pub enum LyapunovError {
         /// Column index.
         column: usize,
     },
+    /// The initial state does not have the system's dimension.
+    #[error("initial state has {got} components, the system has dimension {expected}")]
+    DimensionMismatch {
+        /// System dimension.
+        expected: usize,
+        /// Length given.
+        got: usize,
+    },
+    /// The trajectory left the finite numbers.
+    #[error("trajectory diverged (non-finite state) at t = {t}")]
+    Diverged {
+        /// Time of the first non-finite state.
+        t: f64,
+    },
     /// Integration failed.
     #[error("integration failed: {0}")]
     Ode(#[from] OdeError),
 }
 
 impl LyapunovSettings {
+    /// The paper's estimator ([`Method::PAPER`]: δ = 1e-4 on every axis, RK4 map with
+    /// h = 0.005 s) with a 200 s transient and up to 800 s of averaging in 20 blocks of 40 s,
+    /// stopped after 5 blocks or later once `|λ1|` exceeds 5 standard errors: the settings
+    /// behind the shipped reference sets of P1–P5. On P1 at 201 points the early stop
+    /// changes no sign against the full 800 s and saves 35 % of the time (see
+    /// `docs/lyapunov-estimators.md` and `BENCHMARKS.md`).
+    pub fn paper() -> Self {
+        Self {
+            mode: Mode::Largest,
+            method: Method::PAPER,
+            t_transient: 200.0,
+            t_average: 800.0,
+            blocks: 20,
+            early_stop: Some(EarlyStop {
+                min_blocks: 5,
+                confidence: 5.0,
+            }),
+            ..Self::default()
+        }
+    }
+
     /// Checks every setting.
     pub fn validate(&self) -> Result<(), LyapunovError> {
         let bad = |name, reason| Err(LyapunovError::InvalidSetting { name, reason });
-        if let Method::Perturbation { delta } = self.method {
-            if !(delta > 0.0 && delta < 1.0) {
+        match self.method {
+            Method::Perturbation { delta } | Method::AxisJacobian { delta, .. }
+                if !(delta > 0.0 && delta < 1.0) =>
+            {
                 return bad("delta", "must lie in (0, 1)");
             }
+            Method::AxisJacobian { step, .. } if !(step > 0.0 && step <= 1.0) => {
+                return bad("map_step", "must lie in (0, 1] s");
+            }
+            _ => {}
         }
         if !(self.t_transient >= 0.0 && self.t_transient.is_finite()) {
             return bad("t_transient", "must be >= 0 and finite");
@@ -274,8 +352,21 @@ pub fn estimate<S: DynamicalSystem>(
 ) -> Result<LyapunovEstimate, LyapunovError> {
     s.validate()?;
     let n = sys.dim();
+    if x0.len() != n {
+        return Err(LyapunovError::DimensionMismatch {
+            expected: n,
+            got: x0.len(),
+        });
+    }
     let k = s.columns(n);
     let (tangent, delta, m) = match s.method {
+        Method::AxisJacobian { .. } => {
+            return Err(LyapunovError::InvalidSetting {
+                name: "method",
+                reason: "the paper's map estimator has no adaptive integration to observe: \
+                         call estimate_exponents",
+            })
+        }
         Method::Perturbation { delta } => (false, delta, 2 * k),
         Method::Tangent => {
             if n > MAX_TANGENT_DIM {
@@ -400,6 +491,30 @@ pub fn estimate<S: DynamicalSystem>(
         stats: solver.stats(),
         averaged_steps,
     })
+}
+
+/// Exponents of `sys` from `x0` at `t0` by any [`Method`]: the flow estimators integrate with
+/// `solver` (adaptive Dormand–Prince), the paper's map estimator ignores it (fixed RK4 steps).
+pub fn estimate_exponents<S: DynamicalSystem>(
+    sys: S,
+    t0: f64,
+    x0: &[f64],
+    s: &LyapunovSettings,
+    solver: &SolverOptions,
+) -> Result<LyapunovEstimate, LyapunovError> {
+    match s.method {
+        Method::AxisJacobian { delta, step } => {
+            s.validate()?;
+            if x0.len() != sys.dim() {
+                return Err(LyapunovError::DimensionMismatch {
+                    expected: sys.dim(),
+                    got: x0.len(),
+                });
+            }
+            map::estimate(&sys, t0, x0, s, delta, step)
+        }
+        _ => estimate(sys, t0, x0, s, solver, 0.0, |_| {}),
+    }
 }
 
 /// Mean of the block estimates of exponent `j` and its standard error (standard deviation

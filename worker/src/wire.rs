@@ -75,9 +75,12 @@ pub fn settings_to_wire(s: &EvalSettings) -> wire::EvalSettings {
         root_tolerance: s.roots.t_tol,
         lyapunov: s.lyapunov.map(|l| wire::LyapunovSettings {
             spectrum: l.mode == Mode::Spectrum,
-            delta: match l.method {
-                Method::Perturbation { delta } => Some(delta),
-                Method::Tangent => None,
+            method: match l.method {
+                Method::Perturbation { delta } => wire::LyapunovMethod::Perturbation { delta },
+                Method::Tangent => wire::LyapunovMethod::Tangent,
+                Method::AxisJacobian { delta, step } => {
+                    wire::LyapunovMethod::AxisJacobian { delta, step }
+                }
             },
             t_transient: l.t_transient,
             t_average: l.t_average,
@@ -115,9 +118,12 @@ pub fn settings_from_wire(w: &wire::EvalSettings) -> Result<EvalSettings, EvalEr
             } else {
                 Mode::Largest
             },
-            method: match l.delta {
-                Some(delta) => Method::Perturbation { delta },
-                None => Method::Tangent,
+            method: match l.method {
+                wire::LyapunovMethod::Perturbation { delta } => Method::Perturbation { delta },
+                wire::LyapunovMethod::Tangent => Method::Tangent,
+                wire::LyapunovMethod::AxisJacobian { delta, step } => {
+                    Method::AxisJacobian { delta, step }
+                }
             },
             t_transient: l.t_transient,
             t_average: l.t_average,

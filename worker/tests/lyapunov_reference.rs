@@ -1,6 +1,8 @@
 //! Lyapunov estimators against systems with published exponents.
 
-use worker::lyapunov::{estimate, ErrorControl, LyapunovSettings, Method, Mode};
+use worker::lyapunov::{
+    estimate, estimate_exponents, ErrorControl, LyapunovError, LyapunovSettings, Method, Mode,
+};
 use worker::ode::SolverOptions;
 use worker::systems::{Lorenz, Molaie};
 
@@ -100,5 +102,93 @@ fn largest_only_mode_equals_first_spectrum_column() {
         "{} vs {}",
         one.lle(),
         full.lle()
+    );
+}
+
+/// The paper's estimator (axis-wise central differences of the RK4 one-step map, δ = 1e-4,
+/// h = 0.005) on the smooth validation systems: there δ = 1e-4 is small against the
+/// attractor, so it must agree with the exact tangent method. Both are independent
+/// trajectories (fixed RK4 steps vs adaptive Dormand–Prince), so "agree" means within three
+/// combined standard errors, plus RK4's O(h⁴) bias, which is far below that at h = 0.005.
+#[test]
+fn paper_estimator_matches_tangent_on_smooth_systems() {
+    let paper = |t_average| LyapunovSettings {
+        method: Method::PAPER,
+        ..spectrum_settings(Method::PAPER, t_average)
+    };
+    let check = |name: &str,
+                 p: &worker::lyapunov::LyapunovEstimate,
+                 e: &worker::lyapunov::LyapunovEstimate| {
+        for j in 0..3 {
+            let tol = 3.0 * (p.uncertainty[j].powi(2) + e.uncertainty[j].powi(2)).sqrt();
+            assert!(
+                (p.exponents[j] - e.exponents[j]).abs() <= tol.max(2e-3),
+                "{name} λ{}: paper {} ± {} vs tangent {} ± {}",
+                j + 1,
+                p.exponents[j],
+                p.uncertainty[j],
+                e.exponents[j],
+                e.uncertainty[j]
+            );
+        }
+    };
+    let sys = Molaie { a: 3.40 };
+    let s = paper(2000.0);
+    let p = estimate_exponents(sys, 0.0, &Molaie::X0, &s, &TIGHT).unwrap();
+    let exact = spectrum_settings(Method::Tangent, 2000.0);
+    let e = estimate(sys, 0.0, &Molaie::X0, &exact, &TIGHT, 0.0, |_| {}).unwrap();
+    check("Molaie a = 3.40", &p, &e);
+    assert!(p.chaotic() && p.lle() > 10.0 * p.uncertainty[0], "{p:?}");
+    // The map's Jacobian determinant is the flow's over one step: the exponents sum to the
+    // divergence, −4.
+    let sum: f64 = p.exponents.iter().sum();
+    assert!((sum + 4.0).abs() < 1e-3, "sum {sum}");
+
+    let l = paper(1000.0);
+    let p = estimate_exponents(Lorenz::default(), 0.0, &[1.0, 1.0, 1.0], &l, &TIGHT).unwrap();
+    let exact = spectrum_settings(Method::Tangent, 1000.0);
+    let e = estimate(
+        Lorenz::default(),
+        0.0,
+        &[1.0, 1.0, 1.0],
+        &exact,
+        &TIGHT,
+        0.0,
+        |_| {},
+    )
+    .unwrap();
+    check("Lorenz", &p, &e);
+    // Sprott (2003): 0.9056, 0, −14.5723.
+    assert!((p.exponents[0] - 0.9056).abs() <= 0.02 * 0.9056, "{p:?}");
+    assert!((p.exponents[2] + 14.5723).abs() <= 0.01 * 14.5723, "{p:?}");
+}
+
+#[test]
+fn paper_estimator_rejects_a_state_of_the_wrong_length() {
+    let s = LyapunovSettings::paper();
+    let e = estimate_exponents(Molaie { a: 3.4 }, 0.0, &[1.0, 2.0], &s, &TIGHT).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            LyapunovError::DimensionMismatch {
+                expected: 3,
+                got: 2
+            }
+        ),
+        "{e:?}"
+    );
+    let e = estimate(
+        Molaie { a: 3.4 },
+        0.0,
+        &[1.0],
+        &spectrum_settings(Method::Tangent, 1.0),
+        &TIGHT,
+        0.0,
+        |_| {},
+    )
+    .unwrap_err();
+    assert!(
+        matches!(e, LyapunovError::DimensionMismatch { .. }),
+        "{e:?}"
     );
 }

@@ -10,7 +10,9 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::io::Write;
 use std::path::PathBuf;
 use std::time::Duration;
-use worker::cli::{CliError, LyapunovArgs, ParamArgs, SolverArgs, StickingArgs};
+use worker::cli::{
+    CliError, EstimatorArgs, LyapunovArgs, MethodArg, ParamArgs, SolverArgs, StickingArgs,
+};
 use worker::params::ParamName;
 
 /// Plan and run stability studies of the friction oscillator.
@@ -110,6 +112,9 @@ pub enum Command {
         /// ships its reference sets in data/reference).
         #[arg(long)]
         export: Option<PathBuf>,
+        /// Lyapunov estimator over the problem's own.
+        #[command(flatten)]
+        estimator: EstimatorArgs,
         /// How the workers are run.
         #[command(flatten)]
         run: RunArgs,
@@ -149,9 +154,13 @@ pub struct RunStudyArgs {
     /// sync (default; independent of worker count and timing) or async.
     #[arg(long)]
     mode: Option<String>,
-    /// MiVor's crowding rule: spec (SPEC §6, default) or authors (the authors' MATLAB code).
+    /// MiVor's crowding rule: authors (the authors' MATLAB code, default) or spec (the
+    /// literal rule of the method description).
     #[arg(long)]
     crowding: Option<String>,
+    /// Lyapunov estimator over the problem's own (P1–P5: paper).
+    #[command(flatten)]
+    estimator: EstimatorArgs,
     /// Run this many seeds (seed, seed+1, …) and report mean and spread.
     #[arg(long, default_value_t = 1)]
     repeat: usize,
@@ -338,8 +347,9 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
             size,
             cache,
             export,
+            estimator,
             run,
-        } => reference(&problem, size, cache, export, &run),
+        } => reference(&problem, size, cache, export, &estimator, &run),
         Command::Compare {
             problem,
             sizes,
@@ -350,6 +360,38 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         } => compare(&problem, &sizes, &out, seed, cache, &run).map(|_| ()),
         Command::Paper(a) => paper::reproduce(*a),
     }
+}
+
+/// `--lle-method`, `--delta`, `--map-step` over a problem's estimator; a change of method
+/// brings that method's defaults (averaging time, early stop) along.
+fn apply_estimator_args(
+    p: &mut crate::problem::Problem,
+    e: &EstimatorArgs,
+) -> Result<(), CliError> {
+    if !e.any() {
+        return Ok(());
+    }
+    let Some(l) = p.eval.lyapunov.as_mut() else {
+        return Err(usage(anyhow!(
+            "--lle-method, --delta and --map-step need an LLE problem ({} models the sticking time)",
+            p.name
+        )));
+    };
+    if let Some(m) = e.lle_method {
+        let fresh = match m {
+            MethodArg::Paper => worker::lyapunov::LyapunovSettings::paper(),
+            MethodArg::Perturbation => worker::lyapunov::LyapunovSettings::default(),
+            MethodArg::Tangent => worker::lyapunov::LyapunovSettings {
+                method: worker::lyapunov::Method::Tangent,
+                ..Default::default()
+            },
+        };
+        if fresh.method.name() != l.method.name() {
+            *l = fresh;
+        }
+    }
+    l.method = e.apply(l.method)?;
+    p.validate().map_err(usage)
 }
 
 fn load_problem(name: &str) -> Result<crate::problem::Problem, CliError> {
@@ -451,9 +493,11 @@ fn reference(
     size: Option<usize>,
     cache: Option<PathBuf>,
     export: Option<PathBuf>,
+    estimator: &EstimatorArgs,
     run: &RunArgs,
 ) -> Result<(), CliError> {
-    let p = load_problem(problem)?;
+    let mut p = load_problem(problem)?;
+    apply_estimator_args(&mut p, estimator)?;
     let size = size.unwrap_or(p.reference_size);
     let cache = cache.unwrap_or_else(crate::reference::default_cache);
     let (cfg, _) = run.dispatch_config()?;
@@ -542,6 +586,7 @@ fn run_study(a: RunStudyArgs) -> Result<(), CliError> {
     if let Some(v) = a.reference_size {
         p.reference_size = v;
     }
+    apply_estimator_args(&mut p, &a.estimator)?;
     p.validate().map_err(usage)?;
     if a.repeat == 0 {
         return Err(usage(anyhow!("--repeat must be at least 1")));

@@ -279,15 +279,11 @@ fn classification(
     let p0 = preset(name).map_err(usage)?;
     let reference = obtain_reference(&p0, "auto", p0.reference_size, cache, &a.run)?;
     let base = a.out.join("classification").join(name);
-    // MiVor as SPEC §6 writes it, and with the crowding rule of the authors' code, which is
-    // what produced the paper's figures.
+    // MiVor with the crowding rule of the authors' code (the default, which produced the
+    // paper's figures) and with the literal rule of the method description.
     for (crowding, suffix, label) in [
-        (Crowding::Spec, "", name.to_owned()),
-        (
-            Crowding::Authors,
-            "-authors",
-            format!("{name}, authors' crowding"),
-        ),
+        (Crowding::Authors, "", name.to_owned()),
+        (Crowding::Spec, "-spec", format!("{name}, literal crowding")),
     ] {
         let mut p = p0.clone();
         p.crowding = crowding;

@@ -559,3 +559,141 @@ impl Figure for BifurcationLle<'_> {
         run().map_err(|e| draw_error(format, e))
     }
 }
+
+/// One named curve with a ±2 sd band, for [`BandCurves`].
+#[derive(Debug, Clone, Default)]
+pub struct BandSeries {
+    /// Legend text.
+    pub name: String,
+    /// Values with their standard deviations (or standard errors), in any order.
+    pub points: Vec<Prediction>,
+}
+
+/// Several curves over one parameter, each with its ±2 sd band, and the zero line: e.g. the
+/// LLE along a parameter by two estimators with their uncertainties.
+#[derive(Debug, Clone, Default)]
+pub struct BandCurves {
+    /// Title and axis descriptions.
+    pub labels: Labels,
+    /// The curves, drawn in order (first at the bottom).
+    pub series: Vec<BandSeries>,
+}
+
+const SERIES_COLOURS: [RGBColor; 4] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+];
+
+impl Figure for BandCurves {
+    fn draw_on<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        format: Format,
+    ) -> Result<(), PlotError> {
+        let all = || self.series.iter().flat_map(|s| s.points.iter());
+        let x = span(all().map(|p| p.x)).ok_or(PlotError::NoData {
+            what: "band curves",
+        })?;
+        let y = span(
+            all()
+                .filter(|p| p.sd.is_finite())
+                .flat_map(|p| [p.mean - 2.0 * p.sd, p.mean + 2.0 * p.sd]),
+        )
+        .ok_or(PlotError::NoData {
+            what: "band curves",
+        })?;
+        let (x, y) = (
+            widen(x),
+            pad(union(Some(y), Some((0.0, 0.0))).unwrap_or(y), 0.05),
+        );
+        let run = || -> DrawResult<DB> {
+            let (main, side) = draw::layout(root, &self.labels.title)?;
+            let mut chart = draw::chart(&main, &self.labels.x, &self.labels.y, x, y, true, true)?;
+            let mut entries = Vec::new();
+            for (k, s) in self.series.iter().enumerate() {
+                let colour = SERIES_COLOURS[k % SERIES_COLOURS.len()];
+                let mut pts: Vec<&Prediction> = s
+                    .points
+                    .iter()
+                    .filter(|p| p.x.is_finite() && p.mean.is_finite() && p.sd.is_finite())
+                    .collect();
+                pts.sort_by(|a, b| a.x.total_cmp(&b.x));
+                if pts.len() >= 2 {
+                    let poly: Vec<(f64, f64)> = pts
+                        .iter()
+                        .map(|p| (p.x, p.mean - 2.0 * p.sd))
+                        .chain(pts.iter().rev().map(|p| (p.x, p.mean + 2.0 * p.sd)))
+                        .collect();
+                    chart.draw_series(std::iter::once(Polygon::new(
+                        poly,
+                        colour.mix(0.18).filled(),
+                    )))?;
+                }
+                chart.draw_series(LineSeries::new(
+                    pts.iter().map(|p| (p.x, p.mean)),
+                    colour.stroke_width(2),
+                ))?;
+                entries.push((Glyph::LineBand(colour), format!("{}, ± 2 s.e.", s.name)));
+            }
+            chart.draw_series(DashedLineSeries::new(
+                [(x.0, 0.0), (x.1, 0.0)],
+                8,
+                5,
+                RGBColor(90, 90, 90).stroke_width(1),
+            ))?;
+            entries.push((Glyph::Dashed(RGBColor(90, 90, 90)), "LLE = 0".to_string()));
+            draw::legend(&side, 8, &entries)?;
+            Ok(())
+        };
+        run().map_err(|e| draw_error(format, e))
+    }
+}
+
+#[cfg(test)]
+mod band_tests {
+    use super::*;
+
+    #[test]
+    fn band_curves_draw_both_series() {
+        let mk = |off: f64| {
+            (0..50)
+                .map(|i| Prediction {
+                    x: i as f64 / 49.0,
+                    mean: off + (i as f64 / 8.0).sin() * 0.02,
+                    sd: 0.004,
+                })
+                .collect()
+        };
+        let fig = BandCurves {
+            labels: Labels::new("t", "x", "y"),
+            series: vec![
+                BandSeries {
+                    name: "a".into(),
+                    points: mk(0.0),
+                },
+                BandSeries {
+                    name: "b".into(),
+                    points: mk(-0.03),
+                },
+            ],
+        };
+        let img = fig.render_rgb().unwrap();
+        // Both series colours appear in the picture.
+        let mut seen = [false; 2];
+        for y in 0..img.height {
+            for x in 0..img.width {
+                let p = img.pixel(x, y).unwrap();
+                for (k, c) in SERIES_COLOURS[..2].iter().enumerate() {
+                    if p == [c.0, c.1, c.2] {
+                        seen[k] = true;
+                    }
+                }
+            }
+        }
+        assert_eq!(seen, [true, true]);
+        let empty = BandCurves::default();
+        assert!(matches!(empty.render_rgb(), Err(PlotError::NoData { .. })));
+    }
+}

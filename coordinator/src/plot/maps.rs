@@ -73,6 +73,8 @@ pub struct ClassificationMap<'a> {
     pub samples: &'a [[f64; 2]],
     /// Plotted box; the points' bounding box if `None`.
     pub domain: Option<Domain>,
+    /// Legend text of the points marked against `truth` [default: "misclassified"].
+    pub mismatch_label: Option<&'a str>,
 }
 
 impl<'a> ClassificationMap<'a> {
@@ -85,7 +87,15 @@ impl<'a> ClassificationMap<'a> {
             truth: None,
             samples: &[],
             domain: None,
+            mismatch_label: None,
         }
+    }
+
+    /// Names the points marked against `truth` in the legend (e.g. when `truth` is another
+    /// estimate rather than the reference).
+    pub fn with_mismatch_label(mut self, label: &'a str) -> Self {
+        self.mismatch_label = Some(label);
+        self
     }
 
     /// The metamodel's classification: `predicted` at the reference points, with points
@@ -370,7 +380,8 @@ impl Figure for ClassificationMap<'_> {
                 entries.push((
                     Glyph::Dot(BLACK),
                     format!(
-                        "misclassified ({}, {:.1} %)",
+                        "{} ({}, {:.1} %)",
+                        self.mismatch_label.unwrap_or("misclassified"),
                         wrong.len(),
                         percent(wrong.len(), pts.len())
                     ),

@@ -42,8 +42,8 @@ use plotters::coord::Shift;
 use plotters::prelude::{BitMapBackend, DrawingArea, DrawingBackend, IntoDrawingArea, SVGBackend};
 
 pub use curves::{
-    Band, BifurcationLle, Convergence, ConvergencePoint, LleCurve, Prediction, ReferenceLine,
-    Series,
+    Band, BandCurves, BandSeries, BifurcationLle, Convergence, ConvergencePoint, LleCurve,
+    Prediction, ReferenceLine, Series,
 };
 pub use font::{font_status, FontStatus, FONT_ENV, FONT_PATHS};
 pub use maps::{Background, ClassificationMap, ResponseSurface, SampleOrder};

@@ -1,0 +1,328 @@
+//! The paper's estimator, literally (Fuhg & Fau 2019 after Balcerzak et al. 2018 and Wolf
+//! 1986; the procedure is restated in `docs/lyapunov-estimators.md`): time is discretised into the
+//! one-step map `x_{i+1} = G(x_i)`, `G` one classical Runge–Kutta step of fixed size `h`; at
+//! every step the Jacobian of `G` is estimated column by column along the **coordinate
+//! axes** by central differences `(G(x + δ e_j) − G(x − δ e_j)) / 2δ`, the frame is
+//! multiplied by it and re-orthonormalised (modified Gram–Schmidt), and `ln R_kk` is summed.
+//!
+//! Unlike the flow estimators of the parent module, δ here is a finite perturbation of every
+//! state component: for the friction oscillator δ = 1e-4 on the bristle deflection (whose
+//! whole range is ~3e-3) smooths the friction law, and the estimate is not the small-δ
+//! exponent. That is the point: it is the estimator that made the paper's maps.
+//!
+//! Why classical RK4: the paper names no map; RK4 is the fixed-step method of the
+//! independent implementation the method note cites, it is explicit (so `G` is a
+//! cheap, smooth function of its argument), and at `h = 0.005 s` it is stable on the
+//! bristle dynamics (at `h = 0.01 s` it is not, and every point looks chaotic).
+
+use super::{mean_and_error, orthonormalise, LyapunovError, LyapunovEstimate, LyapunovSettings};
+use crate::ode::Stats;
+use crate::system::DynamicalSystem;
+
+/// The state of the map estimator between steps: the main trajectory, the frame and the
+/// work buffers of the `2n + 1` one-step maps.
+pub(super) struct AxisMap<'a, S> {
+    sys: &'a S,
+    n: usize,
+    k: usize,
+    delta: f64,
+    h: f64,
+    t0: f64,
+    /// Steps taken.
+    steps: u64,
+    /// Main trajectory.
+    x: Vec<f64>,
+    /// Frame `Q`, `n × k`, column-major.
+    q: Vec<f64>,
+    /// `JG`, `n × n`, column-major (`jg[j n + i] = ∂G_i/∂x_j`).
+    jg: Vec<f64>,
+    /// `JG · Q` before orthonormalisation.
+    next: Vec<f64>,
+    r_diag: Vec<f64>,
+    // RK4 buffers for the 2n + 1 states stored back to back.
+    y: Vec<f64>,
+    tmp: Vec<f64>,
+    k1: Vec<f64>,
+    k2: Vec<f64>,
+    k3: Vec<f64>,
+    k4: Vec<f64>,
+}
+
+impl<'a, S: DynamicalSystem> AxisMap<'a, S> {
+    pub(super) fn new(sys: &'a S, t0: f64, x0: &[f64], k: usize, delta: f64, h: f64) -> Self {
+        let n = sys.dim();
+        let len = n * (2 * n + 1);
+        let mut q = vec![0.0; n * k];
+        for j in 0..k {
+            q[j * n + j] = 1.0;
+        }
+        Self {
+            sys,
+            n,
+            k,
+            delta,
+            h,
+            t0,
+            steps: 0,
+            x: x0.to_vec(),
+            q,
+            jg: vec![0.0; n * n],
+            next: vec![0.0; n * k],
+            r_diag: vec![0.0; k],
+            y: vec![0.0; len],
+            tmp: vec![0.0; len],
+            k1: vec![0.0; len],
+            k2: vec![0.0; len],
+            k3: vec![0.0; len],
+            k4: vec![0.0; len],
+        }
+    }
+
+    /// Time of the current state; computed from the step count so that no rounding
+    /// accumulates over 10⁵ steps.
+    pub(super) fn t(&self) -> f64 {
+        self.t0 + self.steps as f64 * self.h
+    }
+
+    /// The current frame (`n × k`, column-major).
+    #[cfg(test)]
+    pub(super) fn frame(&self) -> &[f64] {
+        &self.q
+    }
+
+    /// One step of the map: the main state, `JG` from the `2n` axis-perturbed maps, the
+    /// frame multiplied and re-orthonormalised. Returns `ln R_kk` of this step in `r_log`.
+    pub(super) fn step(&mut self, r_log: &mut [f64]) -> Result<(), LyapunovError> {
+        let (n, d) = (self.n, self.delta);
+        let t = self.t();
+        self.y[..n].copy_from_slice(&self.x);
+        for j in 0..n {
+            let (plus, minus) = self.y[(1 + 2 * j) * n..(3 + 2 * j) * n].split_at_mut(n);
+            plus.copy_from_slice(&self.x);
+            minus.copy_from_slice(&self.x);
+            plus[j] += d;
+            minus[j] -= d;
+        }
+        self.rk4(t);
+        let t_next = self.t0 + (self.steps + 1) as f64 * self.h;
+        if !self.y.iter().all(|v| v.is_finite()) {
+            return Err(LyapunovError::Diverged { t: t_next });
+        }
+        for j in 0..n {
+            let plus = &self.y[(1 + 2 * j) * n..(2 + 2 * j) * n];
+            let minus = &self.y[(2 + 2 * j) * n..(3 + 2 * j) * n];
+            for i in 0..n {
+                self.jg[j * n + i] = (plus[i] - minus[i]) / (2.0 * d);
+            }
+        }
+        self.x.copy_from_slice(&self.y[..n]);
+        for c in 0..self.k {
+            let col = &self.q[c * n..(c + 1) * n];
+            let out = &mut self.next[c * n..(c + 1) * n];
+            out.fill(0.0);
+            for (j, &qj) in col.iter().enumerate() {
+                for (o, g) in out.iter_mut().zip(&self.jg[j * n..(j + 1) * n]) {
+                    *o += g * qj;
+                }
+            }
+        }
+        orthonormalise(&mut self.next, &mut self.r_diag, n, self.k, t_next)?;
+        std::mem::swap(&mut self.q, &mut self.next);
+        for (l, r) in r_log.iter_mut().zip(&self.r_diag) {
+            *l = r.ln();
+        }
+        self.steps += 1;
+        Ok(())
+    }
+
+    /// Classical RK4 on every state of `y` at once (`rhs_many` shares time-only terms).
+    fn rk4(&mut self, t: f64) {
+        let h = self.h;
+        let sys = self.sys;
+        sys.rhs_many(t, &self.y, &mut self.k1);
+        axpy(&mut self.tmp, &self.y, 0.5 * h, &self.k1);
+        sys.rhs_many(t + 0.5 * h, &self.tmp, &mut self.k2);
+        axpy(&mut self.tmp, &self.y, 0.5 * h, &self.k2);
+        sys.rhs_many(t + 0.5 * h, &self.tmp, &mut self.k3);
+        axpy(&mut self.tmp, &self.y, h, &self.k3);
+        sys.rhs_many(t + h, &self.tmp, &mut self.k4);
+        let w = h / 6.0;
+        for i in 0..self.y.len() {
+            self.y[i] += w * (self.k1[i] + 2.0 * (self.k2[i] + self.k3[i]) + self.k4[i]);
+        }
+    }
+
+    /// Right-hand-side evaluations so far (one per state and stage).
+    fn rhs_calls(&self) -> u64 {
+        self.steps * 4 * (2 * self.n as u64 + 1)
+    }
+}
+
+/// `out = y + a k`.
+#[inline]
+fn axpy(out: &mut [f64], y: &[f64], a: f64, k: &[f64]) {
+    for ((o, y), k) in out.iter_mut().zip(y).zip(k) {
+        *o = y + a * k;
+    }
+}
+
+/// Number of map steps covering `duration` (a whole number of steps of `h` is required).
+fn steps_of(duration: f64, h: f64, name: &'static str) -> Result<u64, LyapunovError> {
+    let steps = (duration / h).round();
+    if duration > 0.0 && steps < 1.0 {
+        return Err(LyapunovError::InvalidSetting {
+            name,
+            reason: "is shorter than one map step",
+        });
+    }
+    if ((steps * h) - duration).abs() > 1e-9 * duration.max(1.0) {
+        return Err(LyapunovError::InvalidSetting {
+            name,
+            reason: "must be a whole number of map steps",
+        });
+    }
+    Ok(steps as u64)
+}
+
+/// The paper's estimate from `x0` at `t0` with perturbation `delta` and map step `h`.
+pub(super) fn estimate<S: DynamicalSystem>(
+    sys: &S,
+    t0: f64,
+    x0: &[f64],
+    s: &LyapunovSettings,
+    delta: f64,
+    h: f64,
+) -> Result<LyapunovEstimate, LyapunovError> {
+    let n = sys.dim();
+    let k = s.columns(n);
+    let block_len = s.t_average / s.blocks as f64;
+    let transient_steps = steps_of(s.t_transient, h, "t_transient")?;
+    let block_steps = steps_of(block_len, h, "t_average / blocks")?;
+    let mut map = AxisMap::new(sys, t0, x0, k, delta, h);
+    let mut r_log = vec![0.0; k];
+    for _ in 0..transient_steps {
+        map.step(&mut r_log)?;
+    }
+    let block_time = block_steps as f64 * h;
+    let mut block_sums: Vec<f64> = Vec::with_capacity(s.blocks * k);
+    let mut used = 0;
+    let mut averaged_steps = 0;
+    while used < s.blocks {
+        let mut acc = vec![0.0; k];
+        for _ in 0..block_steps {
+            map.step(&mut r_log)?;
+            for (a, l) in acc.iter_mut().zip(&r_log) {
+                *a += l;
+            }
+        }
+        averaged_steps += block_steps;
+        block_sums.extend_from_slice(&acc);
+        used += 1;
+        if let Some(es) = s.early_stop {
+            if used >= es.min_blocks {
+                let (mean, se) = mean_and_error(&block_sums, k, 0, block_time);
+                if mean.abs() > es.confidence * se {
+                    break;
+                }
+            }
+        }
+    }
+    let t_averaged = used as f64 * block_time;
+    let exponents = (0..k)
+        .map(|j| (0..used).map(|b| block_sums[b * k + j]).sum::<f64>() / t_averaged)
+        .collect();
+    let uncertainty = (0..k)
+        .map(|j| mean_and_error(&block_sums, k, j, block_time).1)
+        .collect();
+    let blocks = (0..used).map(|b| block_sums[b * k] / block_time).collect();
+    Ok(LyapunovEstimate {
+        exponents,
+        uncertainty,
+        blocks,
+        t_averaged,
+        stats: Stats {
+            accepted: map.steps,
+            rejected: 0,
+            rhs_calls: map.rhs_calls(),
+        },
+        averaged_steps,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::systems::Molaie;
+
+    /// `ẋ = a x` (diagonal, linear): the map's exponents are `ln(RK4 amplification)/h`, exact
+    /// for any δ since `G` is linear.
+    struct Linear;
+    impl DynamicalSystem for Linear {
+        fn dim(&self) -> usize {
+            2
+        }
+        fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+            dy[0] = 0.3 * y[0];
+            dy[1] = -1.1 * y[1];
+        }
+    }
+
+    fn rk4_rate(a: f64, h: f64) -> f64 {
+        let z = a * h;
+        (1.0 + z + z * z / 2.0 + z.powi(3) / 6.0 + z.powi(4) / 24.0).ln() / h
+    }
+
+    #[test]
+    fn linear_map_exponents_are_the_rk4_amplification() {
+        let s = LyapunovSettings {
+            mode: super::super::Mode::Spectrum,
+            t_transient: 1.0,
+            t_average: 10.0,
+            blocks: 5,
+            early_stop: None,
+            ..Default::default()
+        };
+        let h = 0.01;
+        let e = estimate(&Linear, 0.0, &[1.0, 1.0], &s, 1e-4, h).unwrap();
+        // The central difference of a linear map is exact up to rounding: ε |x| / δ per step,
+        // with |x| ≤ e^{0.3 · 11} ≈ 27 here, i.e. ≲ 3e-11.
+        assert!((e.exponents[0] - rk4_rate(0.3, h)).abs() < 1e-9, "{e:?}");
+        assert!((e.exponents[1] - rk4_rate(-1.1, h)).abs() < 1e-9, "{e:?}");
+        // RK4's amplification is within O(h⁴) of the flow's exponent.
+        assert!((e.exponents[0] - 0.3).abs() < 1e-8);
+        assert_eq!(e.stats.accepted, 1100);
+        assert_eq!(e.stats.rhs_calls, 1100 * 4 * 5);
+    }
+
+    #[test]
+    fn frame_stays_orthonormal() {
+        let sys = Molaie { a: 3.40 };
+        let mut map = AxisMap::new(&sys, 0.0, &Molaie::X0, 3, 1e-4, 0.01);
+        let mut r = [0.0; 3];
+        for step in 0..20_000 {
+            map.step(&mut r).unwrap();
+            if step % 1000 == 999 {
+                let q = map.frame();
+                for a in 0..3 {
+                    for b in 0..3 {
+                        let dot: f64 = (0..3).map(|i| q[a * 3 + i] * q[b * 3 + i]).sum();
+                        let want = if a == b { 1.0 } else { 0.0 };
+                        assert!(
+                            (dot - want).abs() < 1e-12,
+                            "step {step}: <q{a}, q{b}> = {dot}"
+                        );
+                    }
+                }
+            }
+        }
+        assert!((map.t() - 200.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn durations_must_be_whole_steps() {
+        assert_eq!(steps_of(200.0, 0.005, "t").unwrap(), 40_000);
+        assert!(steps_of(1.0025, 0.005, "t").is_err());
+        assert!(steps_of(0.001, 0.005, "t").is_err());
+        assert_eq!(steps_of(0.0, 0.005, "t").unwrap(), 0);
+    }
+}
