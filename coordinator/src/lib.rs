@@ -1,6 +1,7 @@
 //! The coordinator of stickslip: designs of experiments, the kriging surrogate and the
 //! adaptive samplers that choose which parameter points the workers evaluate next.
 
+pub mod bench_classify;
 pub mod cli;
 pub mod compare;
 pub mod dispatch;

@@ -452,6 +452,9 @@ struct RawEvaluation {
 pub fn parse_sampler(s: &str) -> Result<SamplerKind, ProblemError> {
     Ok(match s.to_ascii_lowercase().as_str() {
         "mivor" => SamplerKind::MiVor,
+        "u" => SamplerKind::U,
+        "eff" => SamplerKind::Eff,
+        "straddle" => SamplerKind::Straddle,
         "eigf" => SamplerKind::Eigf,
         "mepe" => SamplerKind::Mepe,
         "tplhd" => SamplerKind::Tplhd,
@@ -459,7 +462,7 @@ pub fn parse_sampler(s: &str) -> Result<SamplerKind, ProblemError> {
         _ => {
             return Err(setting(
                 "sampler",
-                format!("'{s}' is not one of mivor, eigf, mepe, tplhd, random"),
+                format!("'{s}' is not one of mivor, u, eff, straddle, eigf, mepe, tplhd, random"),
             ))
         }
     })

@@ -204,6 +204,9 @@ pub fn problem_to_json(p: &Problem) -> Value {
 pub fn sampler_name(k: SamplerKind) -> &'static str {
     match k {
         SamplerKind::MiVor => "mivor",
+        SamplerKind::U => "u",
+        SamplerKind::Eff => "eff",
+        SamplerKind::Straddle => "straddle",
         SamplerKind::Eigf => "eigf",
         SamplerKind::Mepe => "mepe",
         SamplerKind::Tplhd => "tplhd",
@@ -313,15 +316,38 @@ pub fn problem_from_json(v: &Value) -> Result<Problem, String> {
     Ok(p)
 }
 
-fn build_sampler(p: &Problem) -> Result<Box<dyn Sampler>, SamplingError> {
-    let mut c = SamplerConfig::new(p.sampler, &p.lower(), &p.upper(), p.budget);
-    c.initial = p.initial;
-    c.seed = p.seed;
-    c.search = p.search;
-    if p.crowding == Crowding::Authors {
+/// The sampler configuration of a study: `kind` over the box with the study's budget,
+/// initial design and seed, and MiVor's crowding rule.
+pub fn sampler_config(
+    kind: SamplerKind,
+    lower: &[f64],
+    upper: &[f64],
+    budget: usize,
+    initial: usize,
+    seed: u64,
+    crowding: Crowding,
+) -> SamplerConfig {
+    let mut c = SamplerConfig::new(kind, lower, upper, budget);
+    c.initial = initial;
+    c.seed = seed;
+    if crowding == Crowding::Authors {
         c.mivor.crowding_fraction = 0.35;
         c.mivor.crowding_fallback = CrowdingFallback::CellVariance { probability: 0.8 };
     }
+    c
+}
+
+fn build_sampler(p: &Problem) -> Result<Box<dyn Sampler>, SamplingError> {
+    let mut c = sampler_config(
+        p.sampler,
+        &p.lower(),
+        &p.upper(),
+        p.budget,
+        p.initial,
+        p.seed,
+        p.crowding,
+    );
+    c.search = p.search;
     c.validate()?.build()
 }
 

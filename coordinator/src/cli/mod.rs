@@ -1,5 +1,6 @@
 //! The `coordinator` command line.
 
+mod bench;
 mod paper;
 
 use crate::dispatch::{DispatchConfig, LedgerLimits};
@@ -56,6 +57,10 @@ pub enum Command {
     /// Run a study: initial TPLHD, then the adaptive sampler until the budget, evaluations
     /// over the workers, everything journaled. With no arguments: problem P1 with MiVor.
     Run(Box<RunStudyArgs>),
+    /// Benchmark the classification samplers (MiVor with both crowding rules, U, EFF,
+    /// straddle, one-shot LHS) on P1-P5 and analytic maps over many seeds, with the
+    /// nearest reference point as the simulator; writes summary.md, runs.csv and curves.
+    BenchClassify(Box<bench::BenchArgs>),
     /// Continue a killed or interrupted study from its journal.
     Resume {
         /// The study directory.
@@ -359,6 +364,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
             run,
         } => compare(&problem, &sizes, &out, seed, cache, &run).map(|_| ()),
         Command::Paper(a) => paper::reproduce(*a),
+        Command::BenchClassify(a) => bench::bench_classify(*a),
     }
 }
 

@@ -1,9 +1,11 @@
-//! The adaptive samplers EIGF, MEPE and MiVor behind one ask/tell object: a TPLHD start,
+//! The adaptive samplers EIGF, MEPE, MiVor and the contour rules (U, EFF, straddle) behind
+//! one ask/tell object: a TPLHD start,
 //! then one criterion step per proposed point, batched by the kriging believer.
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use super::contour::{contour_search, ContourRule};
 use super::eigf::{NearestRule, NearestScorer};
 use super::mivor::{MiVor, MiVorStats};
 use super::voronoi::{corners, vertices};
@@ -20,6 +22,7 @@ enum Rule {
     Eigf,
     Mepe { alpha: f64, settings: MepeSettings },
     MiVor(MiVor),
+    Contour(ContourRule),
 }
 
 /// EIGF, MEPE or MiVor as an ask/tell sampler (see the [module docs](super)).
@@ -50,6 +53,9 @@ impl AdaptiveSampler {
                 settings: raw.mepe,
             },
             SamplerKind::MiVor => Rule::MiVor(MiVor::new(raw.mivor)),
+            SamplerKind::U => Rule::Contour(ContourRule::U),
+            SamplerKind::Eff => Rule::Contour(ContourRule::Eff),
+            SamplerKind::Straddle => Rule::Contour(ContourRule::Straddle),
             SamplerKind::Tplhd | SamplerKind::RandomLhs => {
                 return Err(SamplingError::WrongKind { kind: raw.kind })
             }
@@ -92,7 +98,7 @@ impl AdaptiveSampler {
         match self.rule {
             Rule::Eigf => Some(NearestRule::Eigf),
             Rule::Mepe { alpha, .. } => Some(NearestRule::Mepe { alpha }),
-            Rule::MiVor(_) => None,
+            Rule::MiVor(_) | Rule::Contour(_) => None,
         }
     }
 
@@ -102,6 +108,13 @@ impl AdaptiveSampler {
             Rule::Eigf => NearestRule::Eigf,
             Rule::Mepe { alpha, .. } => NearestRule::Mepe { alpha: *alpha },
             Rule::MiVor(m) => return Ok(m.pick(model, self.min_separation, &mut self.rng)?.0),
+            Rule::Contour(c) => {
+                let c = *c;
+                return Ok(
+                    contour_search(model, c, &self.search, self.min_separation, &mut self.rng)?
+                        .point,
+                );
+            }
         };
         Ok(search(
             model,

@@ -26,7 +26,12 @@ impl OneShotSampler {
             SamplerKind::RandomLhs => {
                 random_lhs(raw.budget, dom, &mut ChaCha8Rng::seed_from_u64(raw.seed))
             }
-            SamplerKind::Eigf | SamplerKind::Mepe | SamplerKind::MiVor => {
+            SamplerKind::Eigf
+            | SamplerKind::Mepe
+            | SamplerKind::MiVor
+            | SamplerKind::U
+            | SamplerKind::Eff
+            | SamplerKind::Straddle => {
                 return Err(SamplingError::WrongKind { kind: raw.kind })
             }
         };

@@ -13,6 +13,12 @@ pub enum SamplerKind {
     Mepe,
     /// Monte Carlo Voronoi sampling of the boundary `y = 0` (Fuhg & Fau), classification.
     MiVor,
+    /// The U function of AK-MCS (Echard, Gayton & Lemaire 2011), classification.
+    U,
+    /// Expected feasibility function (Bichon et al. 2008), classification.
+    Eff,
+    /// Straddle heuristic (Bryan et al. 2005), classification.
+    Straddle,
     /// One-shot TPLHD of the whole budget.
     Tplhd,
     /// One-shot random Latin hypercube of the whole budget.
@@ -76,6 +82,17 @@ impl Default for SearchSettings {
             local_evaluations: 100,
             vertex_seeds: true,
         }
+    }
+}
+
+impl SamplerKind {
+    /// Whether the sampler classifies by the sign of the response (MiVor and the contour
+    /// rules) rather than fitting it everywhere.
+    pub fn classifies(self) -> bool {
+        matches!(
+            self,
+            SamplerKind::MiVor | SamplerKind::U | SamplerKind::Eff | SamplerKind::Straddle
+        )
     }
 }
 
@@ -218,7 +235,12 @@ impl SamplerConfig {
         }
         let adaptive = matches!(
             self.kind,
-            SamplerKind::Eigf | SamplerKind::Mepe | SamplerKind::MiVor
+            SamplerKind::Eigf
+            | SamplerKind::Mepe
+            | SamplerKind::MiVor
+            | SamplerKind::U
+            | SamplerKind::Eff
+            | SamplerKind::Straddle
         );
         if adaptive && !(2..=self.budget).contains(&self.initial) {
             return Err(bad(P::Initial, self.initial as f64));
@@ -323,7 +345,12 @@ impl ValidSamplerConfig {
     /// Builds the sampler of [`SamplerConfig::kind`].
     pub fn build(&self) -> Result<Box<dyn Sampler>, SamplingError> {
         Ok(match self.raw.kind {
-            SamplerKind::Eigf | SamplerKind::Mepe | SamplerKind::MiVor => {
+            SamplerKind::Eigf
+            | SamplerKind::Mepe
+            | SamplerKind::MiVor
+            | SamplerKind::U
+            | SamplerKind::Eff
+            | SamplerKind::Straddle => {
                 Box::new(AdaptiveSampler::new(self)?)
             }
             SamplerKind::Tplhd | SamplerKind::RandomLhs => Box::new(OneShotSampler::new(self)?),

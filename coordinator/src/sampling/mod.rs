@@ -23,6 +23,7 @@
 mod adaptive;
 mod baseline;
 mod config;
+mod contour;
 mod eigf;
 mod lhs;
 mod mepe;
@@ -40,6 +41,7 @@ pub use config::{
     CrowdingFallback, MepeSettings, MiVorSettings, SamplerConfig, SamplerKind, SamplerParameter,
     SearchSettings, ValidSamplerConfig,
 };
+pub use contour::{contour_criterion, normal_cdf, ContourRule};
 pub use eigf::eigf_criterion;
 pub use lhs::{random_lhs, random_lhs_unit};
 pub use mepe::{mepe_alpha, mepe_criterion};
@@ -47,6 +49,7 @@ pub use mipt::mipt_point;
 pub use mivor::{MiVorMove, MiVorStats};
 pub use optimise::{maximise, SearchOutcome};
 pub use surrogate::Surrogate;
+pub(crate) use neighbours::KdTree;
 
 use crate::kriging::KrigingError;
 use crate::tplhd::DesignError;

@@ -1,0 +1,387 @@
+//! The classification benchmark (`coordinator bench-classify`): every classification sampler
+//! on the LLE problems and on analytic maps, many seeds, scored against the reference set
+//! along the way, with the wall time of each study.
+//!
+//! The simulator of an LLE problem is its reference set: a sample takes the LLE of the
+//! nearest reference point (normalised coordinates). That makes a study cost what the
+//! sampler costs, so hundreds of studies run in minutes, and every sampler meets exactly the
+//! same map; the real-simulation studies of `coordinator run` and `coordinator paper` differ
+//! only by the reference's spacing. Analytic maps are evaluated exactly and scored on a
+//! 10 000-point TPLHD. Seeds and initial designs (TPLHD) are identical across samplers.
+//!
+//! Besides `a_p`, each scored step records the **estimated misclassified share** of the
+//! domain (probability of a wrong sign under the kriging mean and variance, averaged over
+//! fixed Monte Carlo points; see [`misclassified_share`]), the quantity behind the stopping
+//! rule `--stop-at`.
+
+use crate::kriging::{Kriging, PredictionBuffers};
+use crate::metrics::class_accuracy;
+use crate::problem::Crowding;
+use crate::sampling::{
+    normal_cdf, random_lhs_unit, testfns::TestFunction, KdTree, Sampler, SamplerKind,
+    SamplingError,
+};
+use crate::study::sampler_config;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::time::Instant;
+
+/// Monte Carlo points per input dimension of the misclassified-share estimate.
+pub const SHARE_POINTS_PER_DIM: usize = 2000;
+
+/// The estimated share of the domain whose sign the model gets wrong:
+/// `mean_j Φ(−|μ(x_j)| / σ(x_j))` over the points `xs` (original coordinates, row-major),
+/// the probability, under the kriging posterior, that the true sign differs from the
+/// predicted one, integrated by Monte Carlo.
+pub fn misclassified_share(model: &Kriging, xs: &[f64]) -> Result<f64, SamplingError> {
+    let n = xs.len() / model.dim();
+    if n == 0 {
+        return Ok(0.0);
+    }
+    let (mut mean, mut var) = (vec![0.0; n], vec![0.0; n]);
+    model.predict_batch(xs, &mut mean, &mut var, &mut PredictionBuffers::new())?;
+    let sum: f64 = mean
+        .iter()
+        .zip(&var)
+        .map(|(&m, &v)| {
+            let sd = v.max(0.0).sqrt();
+            if sd > 0.0 {
+                normal_cdf(-m.abs() / sd)
+            } else {
+                0.0
+            }
+        })
+        .sum();
+    Ok(sum / n as f64)
+}
+
+/// Fixed Monte Carlo points of the share estimate for a box (seeded, so every sampler and
+/// seed uses the same ones).
+pub fn share_points(lower: &[f64], upper: &[f64]) -> Vec<f64> {
+    let d = lower.len();
+    let mut rng = ChaCha8Rng::seed_from_u64(0x5EED_5A4E);
+    let u = random_lhs_unit(SHARE_POINTS_PER_DIM * d, d, &mut rng);
+    u.chunks_exact(d)
+        .flat_map(|p| {
+            p.iter()
+                .zip(lower.iter().zip(upper))
+                .map(|(t, (lo, hi))| lo + t * (hi - lo))
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+/// Where a benchmark problem's values come from.
+#[derive(Debug, Clone)]
+pub enum Simulator {
+    /// The nearest point of the reference set.
+    Nearest,
+    /// An analytic function.
+    Function(fn(&[f64]) -> f64),
+}
+
+/// One benchmark problem.
+#[derive(Debug, Clone)]
+pub struct BenchProblem {
+    /// Name (P1…P5 or the analytic map's).
+    pub name: String,
+    /// Lower corner.
+    pub lower: Vec<f64>,
+    /// Upper corner.
+    pub upper: Vec<f64>,
+    /// Initial TPLHD size.
+    pub initial: usize,
+    /// Total samples.
+    pub budget: usize,
+    /// Reference points (original coordinates).
+    pub reference_x: Vec<Vec<f64>>,
+    /// Reference values.
+    pub reference_y: Vec<f64>,
+    /// The simulator.
+    pub simulator: Simulator,
+}
+
+impl BenchProblem {
+    /// An analytic map with its 10 000-point TPLHD reference.
+    pub fn analytic(f: &TestFunction, initial: usize, budget: usize) -> Result<Self, String> {
+        let (x, y) = f.reference(10_000).map_err(|e| e.to_string())?;
+        Ok(Self {
+            name: f.name.to_owned(),
+            lower: f.lower.to_vec(),
+            upper: f.upper.to_vec(),
+            initial,
+            budget,
+            reference_x: x,
+            reference_y: y,
+            simulator: Simulator::Function(f.f),
+        })
+    }
+}
+
+/// A sampler of the benchmark.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BenchSampler {
+    /// Row name.
+    pub name: &'static str,
+    /// Kind.
+    pub kind: SamplerKind,
+    /// MiVor's crowding rule.
+    pub crowding: Crowding,
+}
+
+/// The samplers of the benchmark, by their row names.
+pub const SAMPLERS: [BenchSampler; 6] = [
+    BenchSampler {
+        name: "mivor",
+        kind: SamplerKind::MiVor,
+        crowding: Crowding::Authors,
+    },
+    BenchSampler {
+        name: "mivor-spec",
+        kind: SamplerKind::MiVor,
+        crowding: Crowding::Spec,
+    },
+    BenchSampler {
+        name: "u",
+        kind: SamplerKind::U,
+        crowding: Crowding::Authors,
+    },
+    BenchSampler {
+        name: "eff",
+        kind: SamplerKind::Eff,
+        crowding: Crowding::Authors,
+    },
+    BenchSampler {
+        name: "straddle",
+        kind: SamplerKind::Straddle,
+        crowding: Crowding::Authors,
+    },
+    BenchSampler {
+        name: "lhs",
+        kind: SamplerKind::RandomLhs,
+        crowding: Crowding::Authors,
+    },
+];
+
+/// The scores of one study at one sample count.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Scored {
+    /// Samples.
+    pub n: usize,
+    /// `a_p(≥ 0)` (fraction; NaN without positive reference points).
+    pub positive: f64,
+    /// `a_p(< 0)`.
+    pub negative: f64,
+    /// Estimated misclassified share.
+    pub share: f64,
+    /// Whether both classes were sampled by then (the stopping rule needs it: a model that
+    /// has seen one class is confidently wrong about the other).
+    pub both_classes: bool,
+}
+
+/// One study of the benchmark.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BenchRun {
+    /// Problem name.
+    pub problem: String,
+    /// Sampler row name.
+    pub sampler: &'static str,
+    /// Seed.
+    pub seed: u64,
+    /// Scores at the scored sample counts, increasing.
+    pub curve: Vec<Scored>,
+    /// Wall time of the study (s), scoring excluded.
+    pub seconds: f64,
+}
+
+/// Reference points in normalised coordinates (row-major), for the nearest-point simulator.
+fn normalised_reference(p: &BenchProblem) -> Vec<f64> {
+    p.reference_x
+        .iter()
+        .flat_map(|x| {
+            x.iter()
+                .enumerate()
+                .map(|(k, v)| (v - p.lower[k]) / (p.upper[k] - p.lower[k]))
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+/// Runs one study: sampler `s` with `seed` on `p`, one point per step (the paper's
+/// procedure), scored every `every` samples and at the budget; `share_x` are the Monte
+/// Carlo points of the share estimate.
+pub fn run_one(
+    p: &BenchProblem,
+    s: BenchSampler,
+    seed: u64,
+    every: usize,
+    share_x: &[f64],
+) -> Result<BenchRun, SamplingError> {
+    let d = p.lower.len();
+    let npts = match p.simulator {
+        Simulator::Nearest => normalised_reference(p),
+        Simulator::Function(_) => Vec::new(),
+    };
+    let tree = KdTree::new(&npts, d);
+    let eval = |x: &[f64]| match p.simulator {
+        Simulator::Function(f) => f(x),
+        Simulator::Nearest => {
+            let u: Vec<f64> = (0..d)
+                .map(|k| (x[k] - p.lower[k]) / (p.upper[k] - p.lower[k]))
+                .collect();
+            p.reference_y[tree.nearest(&u).0]
+        }
+    };
+    let cfg = sampler_config(
+        s.kind,
+        &p.lower,
+        &p.upper,
+        p.budget,
+        p.initial,
+        seed,
+        s.crowding,
+    );
+    let mut sampler: Box<dyn Sampler> = cfg.validate()?.build()?;
+    let flat_ref: Vec<f64> = p.reference_x.iter().flatten().copied().collect();
+    let mut curve = Vec::new();
+    let mut seconds = 0.0;
+    let mut pred = vec![0.0; p.reference_y.len()];
+    let mut var = vec![0.0; p.reference_y.len()];
+    let mut buf = PredictionBuffers::new();
+    while sampler.samples().len() < p.budget {
+        let t = Instant::now();
+        let next = sampler.propose(1, &[])?;
+        let Some(x) = next.into_iter().next() else {
+            break;
+        };
+        sampler.observe(&x, eval(&x))?;
+        seconds += t.elapsed().as_secs_f64();
+        let n = sampler.samples().len();
+        let due = n == p.budget || (n >= p.initial && (n - p.initial) % every == 0);
+        if !due {
+            continue;
+        }
+        let Some(model) = sampler.surrogate().model() else {
+            continue;
+        };
+        model.predict_batch(&flat_ref, &mut pred, &mut var, &mut buf)?;
+        let acc = class_accuracy(&p.reference_y, &pred).map_err(|_| SamplingError::NoSurrogate {
+            observed: n,
+            needed: p.initial,
+        })?;
+        curve.push(Scored {
+            n,
+            positive: acc.positive.unwrap_or(f64::NAN),
+            negative: acc.negative.unwrap_or(f64::NAN),
+            share: misclassified_share(model, share_x)?,
+            both_classes: sampler.values().iter().any(|&v| v >= 0.0)
+                && sampler.values().iter().any(|&v| v < 0.0),
+        });
+    }
+    Ok(BenchRun {
+        problem: p.name.clone(),
+        sampler: s.name,
+        seed,
+        curve,
+        seconds,
+    })
+}
+
+/// Mean and (sample) standard deviation of the finite values.
+pub fn mean_sd(v: &[f64]) -> (f64, f64) {
+    let f: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    if f.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let m = f.iter().sum::<f64>() / f.len() as f64;
+    if f.len() < 2 {
+        return (m, 0.0);
+    }
+    let var = f.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (f.len() - 1) as f64;
+    (m, var.sqrt())
+}
+
+/// The first scored sample count at which both classes have been sampled and the
+/// estimated misclassified share is below `threshold` (the stopping rule), with the scores
+/// there; the budget's scores if never.
+pub fn stop_point(run: &BenchRun, threshold: f64) -> Option<Scored> {
+    run.curve
+        .iter()
+        .find(|s| s.both_classes && s.share < threshold)
+        .or(run.curve.last())
+        .copied()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampling::testfns::{SMALL_BUMP, TANH_FRONT};
+
+    #[test]
+    fn share_estimate_is_the_mean_wrong_sign_probability() {
+        let p = BenchProblem::analytic(&TANH_FRONT, 10, 30).unwrap();
+        let pts = share_points(&p.lower, &p.upper);
+        assert_eq!(pts.len(), 2 * SHARE_POINTS_PER_DIM * 2);
+        let r = run_one(&p, SAMPLERS[2], 1, 5, &pts).unwrap();
+        for s in &r.curve {
+            assert!((0.0..=0.5).contains(&s.share), "{s:?}");
+        }
+        // Independently, point by point through the single-point prediction.
+        let cfg = sampler_config(SamplerKind::U, &p.lower, &p.upper, 30, 10, 1, Crowding::Authors);
+        let mut sampler = cfg.validate().unwrap().build().unwrap();
+        for x in crate::tplhd::tplhd(12, &p.lower, &p.upper).unwrap() {
+            let y = TANH_FRONT.eval(&x);
+            sampler.observe(&x, y).unwrap();
+        }
+        let model = sampler.surrogate().model().unwrap();
+        let direct: f64 = pts
+            .chunks_exact(2)
+            .map(|x| {
+                let q = model.predict(x).unwrap();
+                let sd = q.variance.max(0.0).sqrt();
+                if sd > 0.0 {
+                    normal_cdf(-q.mean.abs() / sd)
+                } else {
+                    0.0
+                }
+            })
+            .sum::<f64>()
+            / (pts.len() / 2) as f64;
+        let batch = misclassified_share(model, &pts).unwrap();
+        assert!((direct - batch).abs() < 1e-9, "{direct} vs {batch}");
+        assert!(batch > 0.0);
+    }
+
+    /// The nearest-reference simulator gives the same study as the exact function up to the
+    /// reference's resolution: on the curved front with a 10 000-point reference, the final
+    /// scores agree closely.
+    #[test]
+    fn nearest_simulator_tracks_the_function() {
+        let exact = BenchProblem::analytic(&TANH_FRONT, 10, 40).unwrap();
+        let mut near = exact.clone();
+        near.simulator = Simulator::Nearest;
+        let pts = share_points(&exact.lower, &exact.upper);
+        let a = run_one(&exact, SAMPLERS[2], 2, 30, &pts).unwrap();
+        let b = run_one(&near, SAMPLERS[2], 2, 30, &pts).unwrap();
+        let (a, b) = (a.curve.last().unwrap(), b.curve.last().unwrap());
+        assert!((a.negative - b.negative).abs() < 0.01, "{a:?} {b:?}");
+        assert!((a.positive - b.positive).abs() < 0.01, "{a:?} {b:?}");
+    }
+
+    #[test]
+    fn contour_rules_trace_the_front_and_mivor_finds_the_small_bump() {
+        // The tanh front (both classes in the initial design): U and straddle trace it to
+        // > 97 % of each class with 60 samples.
+        let p = BenchProblem::analytic(&TANH_FRONT, 10, 60).unwrap();
+        let pts = share_points(&p.lower, &p.upper);
+        for s in [SAMPLERS[2], SAMPLERS[4]] {
+            let r = run_one(&p, s, 3, 50, &pts).unwrap();
+            let last = r.curve.last().unwrap();
+            assert!(last.positive > 0.97 && last.negative > 0.97, "{}: {last:?}", s.name);
+        }
+        // The 1.9 % disc that no initial point hits: MiVor's exploration finds it.
+        let p = BenchProblem::analytic(&SMALL_BUMP, 10, 60).unwrap();
+        let m = run_one(&p, SAMPLERS[0], 1, 50, &pts).unwrap();
+        assert!(m.curve.last().unwrap().positive > 0.5, "{m:?}");
+    }
+}

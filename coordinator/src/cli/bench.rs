@@ -1,0 +1,299 @@
+//! `coordinator bench-classify`: every classification sampler × the LLE problems with shipped
+//! reference sets × analytic maps, N seeds (the library part is
+//! [`crate::bench_classify`]). Writes `runs.csv` (every scored step of every study),
+//! `summary.md` (the table at the budgets, the wall times, the stopping rule's savings) and
+//! one curve PNG per problem; prints the table.
+
+use super::{run_err, usage};
+use crate::bench_classify::{
+    mean_sd, run_one, share_points, stop_point, BenchProblem, BenchRun, BenchSampler, Simulator,
+    SAMPLERS,
+};
+use crate::plot::{Band, Convergence, Figure, Labels, Series};
+use crate::problem::preset;
+use crate::sampling::testfns::{SMALL_BUMP, TANH_FRONT, TWO_BUMPS};
+use anyhow::anyhow;
+use clap::Args;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::time::Instant;
+use worker::cli::CliError;
+
+/// Arguments of `coordinator bench-classify`.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Problems: presets P1-P5 (scored on their shipped or cached reference set, which is
+    /// also the simulator: nearest reference point) and analytic maps small-bump,
+    /// two-bumps, tanh-front (10 initial, 60 samples).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "P1,P2,P3,P4,P5,small-bump,two-bumps,tanh-front"
+    )]
+    problems: Vec<String>,
+    /// Samplers: mivor (authors' crowding, the default), mivor-spec, u, eff, straddle, lhs.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "mivor,mivor-spec,u,eff,straddle,lhs"
+    )]
+    samplers: Vec<String>,
+    /// Seeds 1..=N of every sampler (identical initial designs across samplers).
+    #[arg(long, default_value_t = 20)]
+    seeds: u64,
+    /// Score every this many samples (and at the budget).
+    #[arg(long, default_value_t = 5)]
+    every: usize,
+    /// Thresholds of the stopping rule reported in the summary (estimated misclassified
+    /// share of the domain).
+    #[arg(long, value_delimiter = ',', default_value = "0.01,0.005,0.002")]
+    stop_at: Vec<f64>,
+    /// Output directory.
+    #[arg(long, short, default_value = "results/bench-classify")]
+    out: PathBuf,
+    /// Threads [default: the number of cores].
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Cache directory of reference sets.
+    #[arg(long)]
+    cache: Option<PathBuf>,
+}
+
+fn load_problem(name: &str, cache: &std::path::Path) -> Result<BenchProblem, CliError> {
+    let analytic = [SMALL_BUMP, TWO_BUMPS, TANH_FRONT];
+    if let Some(f) = analytic.iter().find(|f| f.name == name) {
+        return BenchProblem::analytic(f, 10, 60).map_err(|e| run_err(anyhow!(e)));
+    }
+    let p = preset(name).map_err(usage)?;
+    if p.qoi != crate::problem::Qoi::Lle {
+        return Err(usage(anyhow!("{name} is not a classification (LLE) problem")));
+    }
+    let path = crate::reference::find(cache, &p, p.reference_size).ok_or_else(|| {
+        usage(anyhow!(
+            "no reference set of {name} in data/reference or {} (`coordinator reference \
+             --problem {name}` computes it)",
+            cache.display()
+        ))
+    })?;
+    let r = crate::reference::load(&path, &p).map_err(run_err)?;
+    Ok(BenchProblem {
+        name: p.name.clone(),
+        lower: p.lower(),
+        upper: p.upper(),
+        initial: p.initial,
+        budget: p.budget,
+        reference_x: r.x,
+        reference_y: r.y,
+        simulator: Simulator::Nearest,
+    })
+}
+
+/// Runs the benchmark.
+pub(super) fn bench_classify(a: BenchArgs) -> Result<(), CliError> {
+    if a.seeds == 0 || a.every == 0 {
+        return Err(usage(anyhow!("--seeds and --every must be at least 1")));
+    }
+    if a.stop_at.iter().any(|t| !(*t > 0.0 && *t < 0.5)) {
+        return Err(usage(anyhow!("--stop-at thresholds must lie in (0, 0.5)")));
+    }
+    let samplers: Vec<BenchSampler> = a
+        .samplers
+        .iter()
+        .map(|s| {
+            SAMPLERS
+                .iter()
+                .find(|b| b.name == s.trim())
+                .copied()
+                .ok_or_else(|| usage(anyhow!("--samplers: unknown sampler '{s}'")))
+        })
+        .collect::<Result<_, _>>()?;
+    let cache = a
+        .cache
+        .clone()
+        .unwrap_or_else(crate::reference::default_cache);
+    // Every problem is loaded (and checked) before any work starts.
+    let problems: Vec<BenchProblem> = a
+        .problems
+        .iter()
+        .map(|n| load_problem(n.trim(), &cache))
+        .collect::<Result<_, _>>()?;
+    std::fs::create_dir_all(&a.out)
+        .map_err(|e| usage(anyhow!("creating {}: {e}", a.out.display())))?;
+    let threads = a
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1);
+    let started = Instant::now();
+    let mut all: Vec<BenchRun> = Vec::new();
+    for p in &problems {
+        let pts = share_points(&p.lower, &p.upper);
+        let jobs: Vec<(BenchSampler, u64)> = samplers
+            .iter()
+            .flat_map(|&s| (1..=a.seeds).map(move |seed| (s, seed)))
+            .collect();
+        let t = Instant::now();
+        let runs = worker::parallel::parallel_map(&jobs, threads, |&(s, seed)| {
+            run_one(p, s, seed, a.every, &pts)
+        });
+        for r in runs {
+            all.push(r.map_err(run_err)?);
+        }
+        eprintln!(
+            "{}: {} studies in {:.1} s",
+            p.name,
+            jobs.len(),
+            t.elapsed().as_secs_f64()
+        );
+        curves(&a, p, &samplers, &all)?;
+    }
+    let summary = summarise(&a, &problems, &samplers, &all);
+    print!("{summary}");
+    let mut csv = String::from("problem,sampler,seed,n,ap_positive,ap_negative,misclassified_share,study_seconds\n");
+    for r in &all {
+        for s in &r.curve {
+            let _ = writeln!(
+                csv,
+                "{},{},{},{},{},{},{},{}",
+                r.problem, r.sampler, r.seed, s.n, s.positive, s.negative, s.share, r.seconds
+            );
+        }
+    }
+    worker::cli::write_atomic(&a.out.join("runs.csv"), csv.as_bytes()).map_err(run_err)?;
+    let header = format!(
+        "# Classification benchmark\n\n`{}` ({:.0} s wall, {threads} threads)\n\n",
+        std::env::args().collect::<Vec<_>>().join(" "),
+        started.elapsed().as_secs_f64()
+    );
+    worker::cli::write_atomic(
+        &a.out.join("summary.md"),
+        format!("{header}{summary}").as_bytes(),
+    )
+    .map_err(run_err)?;
+    eprintln!("{} written", a.out.join("summary.md").display());
+    Ok(())
+}
+
+fn runs_of<'a>(all: &'a [BenchRun], p: &str, s: &str) -> Vec<&'a BenchRun> {
+    all.iter()
+        .filter(|r| r.problem == p && r.sampler == s)
+        .collect()
+}
+
+/// The tables: a_p at the budget (mean ± sd) and the wall time per study; the stopping
+/// rule's samples and a_p per threshold.
+fn summarise(
+    a: &BenchArgs,
+    problems: &[BenchProblem],
+    samplers: &[BenchSampler],
+    all: &[BenchRun],
+) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "a_p(≥0) / a_p(<0) in % at the budget, mean ± sd over {} seeds; wall time per study (s)\n",
+        a.seeds
+    );
+    let _ = write!(s, "| sampler |");
+    for p in problems {
+        let _ = write!(s, " {} ({}) |", p.name, p.budget);
+    }
+    let _ = write!(s, "\n|---|");
+    for _ in problems {
+        let _ = write!(s, "---|");
+    }
+    s.push('\n');
+    for b in samplers {
+        let _ = write!(s, "| {} |", b.name);
+        for p in problems {
+            let runs = runs_of(all, &p.name, b.name);
+            let last = |f: fn(&crate::bench_classify::Scored) -> f64| -> Vec<f64> {
+                runs.iter()
+                    .filter_map(|r| r.curve.last().map(|c| 100.0 * f(c)))
+                    .collect()
+            };
+            let (pm, ps) = mean_sd(&last(|c| c.positive));
+            let (nm, ns) = mean_sd(&last(|c| c.negative));
+            let (tm, _) = mean_sd(&runs.iter().map(|r| r.seconds).collect::<Vec<_>>());
+            let _ = write!(s, " {pm:.1} ± {ps:.1} / {nm:.2} ± {ns:.2} ({tm:.2} s) |");
+        }
+        s.push('\n');
+    }
+    let _ = writeln!(
+        s,
+        "\nStopping rule: stop at the first scored count whose estimated misclassified share is \
+         below the threshold. Mean samples used (budget if never) and a_p(≥0) / a_p(<0) in % \
+         there, against the budget's.\n"
+    );
+    for b in samplers {
+        let _ = write!(s, "| {} threshold |", b.name);
+        for p in problems {
+            let _ = write!(s, " {} |", p.name);
+        }
+        let _ = write!(s, "\n|---|");
+        for _ in problems {
+            let _ = write!(s, "---|");
+        }
+        s.push('\n');
+        for &t in &a.stop_at {
+            let _ = write!(s, "| {t} |");
+            for p in problems {
+                let runs = runs_of(all, &p.name, b.name);
+                let stops: Vec<_> = runs.iter().filter_map(|r| stop_point(r, t)).collect();
+                let (n, _) = mean_sd(&stops.iter().map(|x| x.n as f64).collect::<Vec<_>>());
+                let (pm, _) =
+                    mean_sd(&stops.iter().map(|x| 100.0 * x.positive).collect::<Vec<_>>());
+                let (nm, _) =
+                    mean_sd(&stops.iter().map(|x| 100.0 * x.negative).collect::<Vec<_>>());
+                let _ = write!(s, " {n:.0} ({pm:.1} / {nm:.2}) |");
+            }
+            s.push('\n');
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// `a_p(≥ 0)` and `a_p(< 0)` against the sample count, mean ± sd band per sampler.
+fn curves(
+    a: &BenchArgs,
+    p: &BenchProblem,
+    samplers: &[BenchSampler],
+    all: &[BenchRun],
+) -> Result<(), CliError> {
+    for (what, pick, file) in [
+        (
+            "a_p(LLE ≥ 0)",
+            (|c: &crate::bench_classify::Scored| c.positive) as fn(&_) -> f64,
+            "positive",
+        ),
+        ("a_p(LLE < 0)", |c| c.negative, "negative"),
+    ] {
+        let mut series = Vec::new();
+        for b in samplers {
+            let runs = runs_of(all, &p.name, b.name);
+            let Some(first) = runs.first() else { continue };
+            let n: Vec<usize> = first.curve.iter().map(|c| c.n).collect();
+            let values: Vec<Vec<f64>> = runs
+                .iter()
+                .filter(|r| r.curve.len() == n.len())
+                .map(|r| r.curve.iter().map(pick).collect())
+                .collect();
+            series.push(
+                Series::from_repeats(b.name, &n, &values, Band::StdDev(1.0)).map_err(run_err)?,
+            );
+        }
+        Convergence {
+            labels: Labels::new(
+                format!("{}: {what}, mean ± sd over {} seeds", p.name, a.seeds),
+                "samples",
+                what,
+            ),
+            series,
+            y_range: Some((0.0, 1.0)),
+            ..Default::default()
+        }
+        .save(&a.out.join(format!("{}-{file}", p.name)))
+        .map_err(run_err)?;
+    }
+    Ok(())
+}

@@ -1,0 +1,179 @@
+//! Contour (level-set) active-learning rules, the standard peers of MiVor for classifying by
+//! the sign of the response: each scores a point by the kriging mean `μ` and standard
+//! deviation `σ` there, and the next sample maximises the score (the same global search as
+//! EIGF and MEPE; batches by the kriging believer).
+//!
+//! - **U** (Echard, Gayton & Lemaire 2011, AK-MCS): minimise `U = |μ| / σ`, the number of
+//!   standard deviations to the threshold 0 (scored as `−U`).
+//! - **EFF** (Bichon et al. 2008, expected feasibility function) with `ε = 2σ`: the expected
+//!   value of `max(ε − |G|, 0)` for `G ~ N(μ, σ²)`, in closed form.
+//! - **Straddle** (Bryan et al. 2005): `1.96 σ − |μ|`.
+
+use rand::Rng;
+
+use super::neighbours::KdTree;
+use super::{maximise, SamplingError, SearchOutcome, SearchSettings};
+use crate::kriging::{Kriging, PredictionBuffers};
+
+/// Which contour rule.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ContourRule {
+    /// `−|μ|/σ` (Echard et al. 2011).
+    U,
+    /// Expected feasibility, `ε = 2σ` (Bichon et al. 2008).
+    Eff,
+    /// `1.96 σ − |μ|` (Bryan et al. 2005).
+    Straddle,
+}
+
+/// Standard normal density.
+fn pdf(t: f64) -> f64 {
+    (-0.5 * t * t).exp() / (2.0 * std::f64::consts::PI).sqrt()
+}
+
+/// Standard normal distribution function from the complementary error function (Numerical
+/// Recipes' Chebyshev fit `erfcc`, fractional error below 1.2e-7 everywhere: ample for an
+/// acquisition function).
+pub fn normal_cdf(t: f64) -> f64 {
+    let x = -t / std::f64::consts::SQRT_2;
+    let z = x.abs();
+    let u = 1.0 / (1.0 + 0.5 * z);
+    let poly = -z * z - 1.265_512_23
+        + u * (1.000_023_68
+            + u * (0.374_091_96
+                + u * (0.096_784_18
+                    + u * (-0.186_288_06
+                        + u * (0.278_868_07
+                            + u * (-1.135_203_98
+                                + u * (1.488_515_87 + u * (-0.822_152_23 + u * 0.170_872_77))))))));
+    let erfc = u * poly.exp();
+    let erfc = if x >= 0.0 { erfc } else { 2.0 - erfc };
+    0.5 * erfc
+}
+
+/// The score of `rule` where the kriging mean is `mean` and the variance `var` (larger is
+/// better). A zero variance (a sample) scores `−∞` for U, `−|μ|` for straddle and 0 for EFF.
+pub fn contour_criterion(rule: ContourRule, mean: f64, var: f64) -> f64 {
+    let sd = var.max(0.0).sqrt();
+    match rule {
+        ContourRule::U => {
+            if sd > 0.0 {
+                -mean.abs() / sd
+            } else {
+                f64::NEG_INFINITY
+            }
+        }
+        ContourRule::Straddle => 1.96 * sd - mean.abs(),
+        ContourRule::Eff => {
+            if sd <= 0.0 {
+                return 0.0;
+            }
+            let eps = 2.0 * sd;
+            let t = -mean / sd;
+            let (tm, tp) = (t - 2.0, t + 2.0);
+            mean * (2.0 * normal_cdf(t) - normal_cdf(tm) - normal_cdf(tp))
+                - sd * (2.0 * pdf(t) - pdf(tm) - pdf(tp))
+                + eps * (normal_cdf(tp) - normal_cdf(tm))
+        }
+    }
+}
+
+/// The maximiser of `rule` on `model` over the unit box (normalised coordinates); points
+/// within `min_separation` of a sample are excluded.
+pub(crate) fn contour_search<R: Rng + ?Sized>(
+    model: &Kriging,
+    rule: ContourRule,
+    settings: &SearchSettings,
+    min_separation: f64,
+    rng: &mut R,
+) -> Result<SearchOutcome, SamplingError> {
+    let d = model.dim();
+    let dom = model.domain();
+    let tree = KdTree::new(model.normalised_samples(), d);
+    let min_sep2 = min_separation * min_separation;
+    let buf = std::cell::RefCell::new((PredictionBuffers::new(), Vec::new(), Vec::new(), Vec::new()));
+    let mut score = |us: &[f64], out: &mut [f64]| -> Result<(), SamplingError> {
+        let (pb, flat, mean, var) = &mut *buf.borrow_mut();
+        flat.clear();
+        for u in us.chunks_exact(d) {
+            flat.extend(dom.denormalise(u));
+        }
+        mean.resize(out.len(), 0.0);
+        var.resize(out.len(), 0.0);
+        model.predict_batch(flat, mean, var, pb)?;
+        for (j, u) in us.chunks_exact(d).enumerate() {
+            out[j] = if tree.nearest(u).1 < min_sep2 {
+                f64::NEG_INFINITY
+            } else {
+                contour_criterion(rule, mean[j], var[j])
+            };
+        }
+        Ok(())
+    };
+    let single = |u: &[f64]| -> Result<f64, SamplingError> {
+        if tree.nearest(u).1 < min_sep2 {
+            return Ok(f64::NEG_INFINITY);
+        }
+        let (pb, _, _, _) = &mut *buf.borrow_mut();
+        let (mut m, mut v) = ([0.0], [0.0]);
+        model.predict_batch(&dom.denormalise(u), &mut m, &mut v, pb)?;
+        Ok(contour_criterion(rule, m[0], v[0]))
+    };
+    maximise(d, settings, rng, &[], &mut score, single)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn normal_cdf_matches_tables() {
+        // Abramowitz & Stegun, Table 26.1.
+        for (t, want) in [
+            (0.0, 0.5),
+            (1.0, 0.841_344_746),
+            (-1.0, 0.158_655_254),
+            (1.96, 0.975_002_105),
+            (-3.0, 0.001_349_898),
+        ] {
+            assert!((normal_cdf(t) - want).abs() < 2e-7 * want.max(1e-3), "{t}");
+        }
+    }
+
+    /// EFF against a direct quadrature of `E[max(ε − |G|, 0)]`, `G ~ N(μ, σ²)`, `ε = 2σ`:
+    /// an independent computation of the same expectation.
+    #[test]
+    fn eff_equals_its_defining_expectation() {
+        for (mean, sd) in [(0.0, 1.0), (0.5, 0.3), (-1.2, 0.7), (3.0, 0.5), (0.01, 0.02)] {
+            let eps = 2.0 * sd;
+            let n = 200_000;
+            let (lo, hi) = (-eps, eps);
+            let h = (hi - lo) / n as f64;
+            let integral: f64 = (0..n)
+                .map(|i| {
+                    let g = lo + (i as f64 + 0.5) * h;
+                    (eps - g.abs()) * pdf((g - mean) / sd) / sd
+                })
+                .sum::<f64>()
+                * h;
+            let eff = contour_criterion(ContourRule::Eff, mean, sd * sd);
+            assert!(
+                (eff - integral).abs() < 1e-6 * sd.max(integral),
+                "μ {mean} σ {sd}: {eff} vs {integral}"
+            );
+        }
+    }
+
+    #[test]
+    fn rules_prefer_uncertain_points_near_zero() {
+        for rule in [ContourRule::U, ContourRule::Eff, ContourRule::Straddle] {
+            let near = contour_criterion(rule, 0.01, 0.04);
+            let far = contour_criterion(rule, 1.0, 0.04);
+            let sure = contour_criterion(rule, 0.01, 1e-8);
+            assert!(near > far, "{rule:?}");
+            assert!(near > sure, "{rule:?}");
+        }
+        assert_eq!(contour_criterion(ContourRule::U, 0.3, 0.0), f64::NEG_INFINITY);
+        assert!((contour_criterion(ContourRule::Straddle, -0.5, 1.0) - 1.46).abs() < 1e-12);
+    }
+}
