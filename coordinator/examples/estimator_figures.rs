@@ -68,8 +68,8 @@ fn main() -> Result<(), BoxError> {
     };
     std::fs::create_dir_all(out)?;
 
-    let paper = p1_series(p1_paper, "paper's estimator (δ = 1e-4 per axis, RK4 map)")?;
-    let pert = p1_series(p1_pert, "perturbation estimator (δ = 1e-6, adaptive)")?;
+    let paper = p1_series(p1_paper, "paper's estimator")?;
+    let pert = p1_series(p1_pert, "perturbation estimator")?;
     for (s, label) in [(&paper, "paper"), (&pert, "perturbation")] {
         let n = s.points.len();
         let chaotic = s.points.iter().filter(|p| p.mean >= 0.0).count();
@@ -89,7 +89,7 @@ fn main() -> Result<(), BoxError> {
     }
     BandCurves {
         labels: Labels::new(
-            "P1: largest Lyapunov exponent by two estimators",
+            "P1: λ₁ by the paper's (δ = 1e-4 per axis) and the perturbation (δ = 1e-6) estimator",
             "Ω [rad/s]",
             "λ₁ [1/s]",
         ),
@@ -139,7 +139,7 @@ fn main() -> Result<(), BoxError> {
     );
     ClassificationMap::metamodel(
         Labels::new(
-            "P2: the paper's estimator, and where the perturbation estimator differs",
+            "P2 by the paper's estimator; dots: the perturbation estimator gives the other sign",
             "K₁ [N/m³]",
             "K₂ [N/m]",
         ),
@@ -147,7 +147,7 @@ fn main() -> Result<(), BoxError> {
         &lle_paper,
         &lle_pert,
     )
-    .with_mismatch_label("sign differs (perturbation)")
+    .with_mismatch_label("other sign")
     .with_domain(((0.5, 1.0), (0.0, 0.5)))
     .save(&out.join("p2-estimator-disagreement"))?;
     println!(
