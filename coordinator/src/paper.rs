@@ -84,7 +84,7 @@ pub struct RegressionRow {
 /// One row of the classification table: MiVor on a problem, repeated.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ClassRow {
-    /// Problem name (P1…P5), with the variant if any (e.g. "P3, authors' crowding").
+    /// Problem name (P1…P5), with the variant if any (e.g. "P3, literal crowding").
     pub problem: String,
     /// Initial TPLHD size.
     pub start: usize,

@@ -331,7 +331,7 @@ fn paper_reproduction_of_one_part_reports_and_resumes() {
     assert!(report.contains("| P1 | 5 | 35 | 1 |"), "{report}");
     assert!(report.contains("/ 99.11 %"), "{report}");
     assert!(
-        report.contains("| P1, authors' crowding | 5 | 35 | 1 |"),
+        report.contains("| P1, literal crowding | 5 | 35 | 1 |"),
         "{report}"
     );
     assert!(report.contains("## Differences explained"), "{report}");
