@@ -18,8 +18,7 @@ use crate::kriging::{Kriging, PredictionBuffers};
 use crate::metrics::class_accuracy;
 use crate::problem::Crowding;
 use crate::sampling::{
-    normal_cdf, random_lhs_unit, testfns::TestFunction, KdTree, Sampler, SamplerKind,
-    SamplingError,
+    normal_cdf, random_lhs_unit, testfns::TestFunction, KdTree, Sampler, SamplerKind, SamplingError,
 };
 use crate::study::sampler_config;
 use rand::SeedableRng;
@@ -233,13 +232,7 @@ pub fn run_one(
         }
     };
     let cfg = sampler_config(
-        s.kind,
-        &p.lower,
-        &p.upper,
-        p.budget,
-        p.initial,
-        seed,
-        s.crowding,
+        s.kind, &p.lower, &p.upper, p.budget, p.initial, seed, s.crowding,
     );
     let mut sampler: Box<dyn Sampler> = cfg.validate()?.build()?;
     let flat_ref: Vec<f64> = p.reference_x.iter().flatten().copied().collect();
@@ -265,10 +258,11 @@ pub fn run_one(
             continue;
         };
         model.predict_batch(&flat_ref, &mut pred, &mut var, &mut buf)?;
-        let acc = class_accuracy(&p.reference_y, &pred).map_err(|_| SamplingError::NoSurrogate {
-            observed: n,
-            needed: p.initial,
-        })?;
+        let acc =
+            class_accuracy(&p.reference_y, &pred).map_err(|_| SamplingError::NoSurrogate {
+                observed: n,
+                needed: p.initial,
+            })?;
         curve.push(Scored {
             n,
             positive: acc.positive.unwrap_or(f64::NAN),
@@ -327,7 +321,15 @@ mod tests {
             assert!((0.0..=0.5).contains(&s.share), "{s:?}");
         }
         // Independently, point by point through the single-point prediction.
-        let cfg = sampler_config(SamplerKind::U, &p.lower, &p.upper, 30, 10, 1, Crowding::Authors);
+        let cfg = sampler_config(
+            SamplerKind::U,
+            &p.lower,
+            &p.upper,
+            30,
+            10,
+            1,
+            Crowding::Authors,
+        );
         let mut sampler = cfg.validate().unwrap().build().unwrap();
         for x in crate::tplhd::tplhd(12, &p.lower, &p.upper).unwrap() {
             let y = TANH_FRONT.eval(&x);
@@ -377,7 +379,11 @@ mod tests {
         for s in [SAMPLERS[2], SAMPLERS[4]] {
             let r = run_one(&p, s, 3, 50, &pts).unwrap();
             let last = r.curve.last().unwrap();
-            assert!(last.positive > 0.97 && last.negative > 0.97, "{}: {last:?}", s.name);
+            assert!(
+                last.positive > 0.97 && last.negative > 0.97,
+                "{}: {last:?}",
+                s.name
+            );
         }
         // The 1.9 % disc that no initial point hits: MiVor's exploration finds it.
         let p = BenchProblem::analytic(&SMALL_BUMP, 10, 60).unwrap();

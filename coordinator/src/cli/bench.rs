@@ -66,7 +66,9 @@ fn load_problem(name: &str, cache: &std::path::Path) -> Result<BenchProblem, Cli
     }
     let p = preset(name).map_err(usage)?;
     if p.qoi != crate::problem::Qoi::Lle {
-        return Err(usage(anyhow!("{name} is not a classification (LLE) problem")));
+        return Err(usage(anyhow!(
+            "{name} is not a classification (LLE) problem"
+        )));
     }
     let path = crate::reference::find(cache, &p, p.reference_size).ok_or_else(|| {
         usage(anyhow!(
@@ -148,7 +150,9 @@ pub(super) fn bench_classify(a: BenchArgs) -> Result<(), CliError> {
     }
     let summary = summarise(&a, &problems, &samplers, &all);
     print!("{summary}");
-    let mut csv = String::from("problem,sampler,seed,n,ap_positive,ap_negative,misclassified_share,study_seconds\n");
+    let mut csv = String::from(
+        "problem,sampler,seed,n,ap_positive,ap_negative,misclassified_share,study_seconds\n",
+    );
     for r in &all {
         for s in &r.curve {
             let _ = writeln!(

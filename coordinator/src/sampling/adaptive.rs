@@ -110,10 +110,14 @@ impl AdaptiveSampler {
             Rule::MiVor(m) => return Ok(m.pick(model, self.min_separation, &mut self.rng)?.0),
             Rule::Contour(c) => {
                 let c = *c;
-                return Ok(
-                    contour_search(model, c, &self.search, self.min_separation, &mut self.rng)?
-                        .point,
-                );
+                return Ok(contour_search(
+                    model,
+                    c,
+                    &self.search,
+                    self.min_separation,
+                    &mut self.rng,
+                )?
+                .point);
             }
         };
         Ok(search(

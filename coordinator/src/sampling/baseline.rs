@@ -31,9 +31,7 @@ impl OneShotSampler {
             | SamplerKind::MiVor
             | SamplerKind::U
             | SamplerKind::Eff
-            | SamplerKind::Straddle => {
-                return Err(SamplingError::WrongKind { kind: raw.kind })
-            }
+            | SamplerKind::Straddle => return Err(SamplingError::WrongKind { kind: raw.kind }),
         };
         Ok(Self {
             kind: raw.kind,

@@ -236,11 +236,11 @@ impl SamplerConfig {
         let adaptive = matches!(
             self.kind,
             SamplerKind::Eigf
-            | SamplerKind::Mepe
-            | SamplerKind::MiVor
-            | SamplerKind::U
-            | SamplerKind::Eff
-            | SamplerKind::Straddle
+                | SamplerKind::Mepe
+                | SamplerKind::MiVor
+                | SamplerKind::U
+                | SamplerKind::Eff
+                | SamplerKind::Straddle
         );
         if adaptive && !(2..=self.budget).contains(&self.initial) {
             return Err(bad(P::Initial, self.initial as f64));
@@ -350,9 +350,7 @@ impl ValidSamplerConfig {
             | SamplerKind::MiVor
             | SamplerKind::U
             | SamplerKind::Eff
-            | SamplerKind::Straddle => {
-                Box::new(AdaptiveSampler::new(self)?)
-            }
+            | SamplerKind::Straddle => Box::new(AdaptiveSampler::new(self)?),
             SamplerKind::Tplhd | SamplerKind::RandomLhs => Box::new(OneShotSampler::new(self)?),
         })
     }

@@ -91,7 +91,8 @@ pub(crate) fn contour_search<R: Rng + ?Sized>(
     let dom = model.domain();
     let tree = KdTree::new(model.normalised_samples(), d);
     let min_sep2 = min_separation * min_separation;
-    let buf = std::cell::RefCell::new((PredictionBuffers::new(), Vec::new(), Vec::new(), Vec::new()));
+    let buf =
+        std::cell::RefCell::new((PredictionBuffers::new(), Vec::new(), Vec::new(), Vec::new()));
     let mut score = |us: &[f64], out: &mut [f64]| -> Result<(), SamplingError> {
         let (pb, flat, mean, var) = &mut *buf.borrow_mut();
         flat.clear();
@@ -144,7 +145,13 @@ mod tests {
     /// an independent computation of the same expectation.
     #[test]
     fn eff_equals_its_defining_expectation() {
-        for (mean, sd) in [(0.0, 1.0), (0.5, 0.3), (-1.2, 0.7), (3.0, 0.5), (0.01, 0.02)] {
+        for (mean, sd) in [
+            (0.0, 1.0),
+            (0.5, 0.3),
+            (-1.2, 0.7),
+            (3.0, 0.5),
+            (0.01, 0.02),
+        ] {
             let eps = 2.0 * sd;
             let n = 200_000;
             let (lo, hi) = (-eps, eps);
@@ -173,7 +180,10 @@ mod tests {
             assert!(near > far, "{rule:?}");
             assert!(near > sure, "{rule:?}");
         }
-        assert_eq!(contour_criterion(ContourRule::U, 0.3, 0.0), f64::NEG_INFINITY);
+        assert_eq!(
+            contour_criterion(ContourRule::U, 0.3, 0.0),
+            f64::NEG_INFINITY
+        );
         assert!((contour_criterion(ContourRule::Straddle, -0.5, 1.0) - 1.46).abs() < 1e-12);
     }
 }

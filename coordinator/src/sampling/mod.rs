@@ -47,9 +47,9 @@ pub use lhs::{random_lhs, random_lhs_unit};
 pub use mepe::{mepe_alpha, mepe_criterion};
 pub use mipt::mipt_point;
 pub use mivor::{MiVorMove, MiVorStats};
+pub(crate) use neighbours::KdTree;
 pub use optimise::{maximise, SearchOutcome};
 pub use surrogate::Surrogate;
-pub(crate) use neighbours::KdTree;
 
 use crate::kriging::KrigingError;
 use crate::tplhd::DesignError;
