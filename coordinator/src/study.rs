@@ -8,9 +8,7 @@ use crate::journal::{Journal, JournalError};
 use crate::metrics::{class_accuracy, regression_errors, ClassAccuracy, RegressionErrors};
 use crate::problem::{Crowding, Mode, PaperFigures, Problem, Qoi};
 use crate::reference::ReferenceSet;
-use crate::sampling::{
-    CrowdingFallback, Sampler, SamplerConfig, SamplerKind, SamplingError, SearchSettings,
-};
+use crate::sampling::{Sampler, SamplerConfig, SamplerKind, SamplingError, SearchSettings};
 use protocol::messages::{Outcome, TaskResult};
 use protocol::transport::Namespace;
 use serde_json::{json, Value};
@@ -330,9 +328,8 @@ pub fn sampler_config(
     let mut c = SamplerConfig::new(kind, lower, upper, budget);
     c.initial = initial;
     c.seed = seed;
-    if crowding == Crowding::Authors {
-        c.mivor.crowding_fraction = 0.35;
-        c.mivor.crowding_fallback = CrowdingFallback::CellVariance { probability: 0.8 };
+    if crowding == Crowding::Spec {
+        c.mivor = c.mivor.literal_crowding();
     }
     c
 }

@@ -16,14 +16,14 @@
 //! (`FuhgJan/AdaptiveMIVor`, `OK_model.m`, `MiVor_function`): radius `0.35 S` instead of
 //! SPEC §6's `0.25 S`, and a crowded point replaced, with probability 0.8, by the point of
 //! the chosen cell with the largest kriging variance rather than always by the MIPT point.
-//! MiVor exactly as SPEC §6 writes it (the default settings) is run and printed too: it
+//! These are the defaults. MiVor with the literal rule (`literal_crowding`) is run and printed too: it
 //! misses the 98 % bar on `a_p(y ≥ 0)` because nearly every exploitation step after the
 //! first boundary hits becomes crowded and the budget drains into MIPT exploration (the
 //! printed per-seed figures; summarised in `docs/reproduction-notes.md`).
 
 use coordinator::metrics::class_accuracy;
 use coordinator::sampling::testfns::{drive, TestFunction, Workers, SMALL_BUMP, TWO_BUMPS};
-use coordinator::sampling::{CrowdingFallback, SamplerConfig, SamplerKind};
+use coordinator::sampling::{SamplerConfig, SamplerKind};
 
 const BUDGET: usize = 65;
 const INITIAL: usize = 10;
@@ -40,9 +40,8 @@ fn accuracy(
     let mut cfg = SamplerConfig::new(kind, f.lower, f.upper, BUDGET);
     cfg.initial = INITIAL;
     cfg.seed = seed;
-    if !spec_crowding {
-        cfg.mivor.crowding_fallback = CrowdingFallback::CellVariance { probability: 0.8 };
-        cfg.mivor.crowding_fraction = 0.35;
+    if spec_crowding {
+        cfg.mivor = cfg.mivor.literal_crowding();
     }
     let mut s = cfg.validate().expect("config").build().expect("sampler");
     drive(s.as_mut(), f, BUDGET, workers, seed).expect("study");

@@ -138,11 +138,12 @@ pub struct MiVorSettings {
     /// candidates (`N = mc_points_per_sample · d · m`). Default 500.
     pub mc_points_per_sample: usize,
     /// A proposal is crowded if more than one sample lies within `crowding_fraction · S`.
-    /// Default 0.25.
+    /// Default 0.35 (the authors' code; the method description writes 0.25).
     pub crowding_fraction: f64,
     /// MIPT's `α` in `d_min = 2α/m`. Default 0.5.
     pub mipt_alpha: f64,
-    /// What replaces a crowded exploitation point. Default [`CrowdingFallback::Mipt`].
+    /// What replaces a crowded exploitation point. Default
+    /// [`CrowdingFallback::CellVariance`] with probability 0.8 (the authors' code).
     pub crowding_fallback: CrowdingFallback,
 }
 
@@ -161,14 +162,29 @@ pub enum CrowdingFallback {
 }
 
 impl Default for MiVorSettings {
+    /// The paper's exploration schedule with the authors' crowding rule (radius 0.35 S, the
+    /// cell's largest-variance point with probability 0.8), the project's default;
+    /// [`MiVorSettings::literal_crowding`] gives the rule as the method description writes it.
     fn default() -> Self {
         Self {
             exploration_rate: 0.4,
             decrease_factor: 1.1,
             mc_points_per_sample: 500,
-            crowding_fraction: 0.25,
+            crowding_fraction: 0.35,
             mipt_alpha: 0.5,
+            crowding_fallback: CrowdingFallback::CellVariance { probability: 0.8 },
+        }
+    }
+}
+
+impl MiVorSettings {
+    /// The crowding rule as the method description writes it: radius 0.25 S, replaced by
+    /// the MIPT point.
+    pub fn literal_crowding(self) -> Self {
+        Self {
+            crowding_fraction: 0.25,
             crowding_fallback: CrowdingFallback::Mipt,
+            ..self
         }
     }
 }
