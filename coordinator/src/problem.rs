@@ -105,6 +105,9 @@ pub struct Problem {
     pub crowding: Crowding,
     /// How EIGF and MEPE maximise their criterion.
     pub search: SearchSettings,
+    /// Classification only: end the study before the budget once both classes have been
+    /// sampled and the estimated misclassified share of the domain is below this.
+    pub stop_at: Option<f64>,
 }
 
 /// Why a problem was rejected.
@@ -237,6 +240,7 @@ pub fn preset(name: &str) -> Result<Problem, ProblemError> {
         paper,
         crowding: Crowding::Authors,
         search: SearchSettings::default(),
+        stop_at: None,
     };
     problem.validate()?;
     Ok(problem)
@@ -326,6 +330,17 @@ impl Problem {
             .is_some_and(|w| w > protocol::transport::MAX_WORKERS)
         {
             return Err(setting("workers", "too many"));
+        }
+        if let Some(t) = self.stop_at {
+            if self.qoi != Qoi::Lle {
+                return Err(setting(
+                    "stop_at",
+                    "the misclassified-share stopping rule needs a classification (LLE) study",
+                ));
+            }
+            if !(t > 0.0 && t < 0.5) {
+                return Err(setting("stop_at", format!("{t} must lie in (0, 0.5)")));
+            }
         }
         if self.reference_size < 2 {
             return Err(setting("reference_size", "must be at least 2"));
@@ -431,6 +446,7 @@ struct RawStudy {
     mode: Option<String>,
     reference_size: Option<usize>,
     crowding: Option<String>,
+    stop_at: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -498,6 +514,7 @@ pub fn from_toml(text: &str) -> Result<Problem, ProblemError> {
                 paper: None,
                 crowding: Crowding::Authors,
                 search: SearchSettings::default(),
+                stop_at: None,
             }
         }
     };
@@ -552,6 +569,9 @@ pub fn from_toml(text: &str) -> Result<Problem, ProblemError> {
         }
         if let Some(v) = s.crowding {
             p.crowding = parse_crowding(&v)?;
+        }
+        if s.stop_at.is_some() {
+            p.stop_at = s.stop_at;
         }
     }
     if let Some(s) = raw.search {
@@ -769,6 +789,11 @@ mod tests {
                 "not sync or async",
             ),
             ("preset = \"P2\"\n[evaluation]\nrtol = 2\n", "rtol"),
+            ("preset = \"P2\"\n[study]\nstop_at = 0.7\n", "stop_at"),
+            (
+                "preset = \"P0\"\n[study]\nstop_at = 0.01\n",
+                "classification",
+            ),
             (
                 "preset = \"P0\"\n[evaluation]\ndelta = 1e-6\n",
                 "sticking-time study",

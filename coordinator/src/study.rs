@@ -146,6 +146,11 @@ pub struct StudyOutcome {
     pub samples: Vec<Sample>,
     /// `(sample count, score)` after every observation (with a reference).
     pub convergence: Vec<(usize, Score)>,
+    /// Classification: `(sample count, estimated misclassified share, both classes
+    /// sampled)` after every observation once the surrogate is fitted (no reference needed).
+    pub shares: Vec<(usize, f64, bool)>,
+    /// The stopping rule ended the study before its budget.
+    pub stopped_early: bool,
     /// Evaluations that failed.
     pub failed: usize,
     /// Evaluations done in this run (not taken from the journal).
@@ -182,6 +187,7 @@ pub fn problem_to_json(p: &Problem) -> Value {
         "mode": match p.mode { Mode::Sync => "sync", Mode::Async => "async" },
         "reference_size": p.reference_size,
         "crowding": match p.crowding { Crowding::Spec => "spec", Crowding::Authors => "authors" },
+        "stop_at": p.stop_at,
         "search": {
             "candidates_per_dim": p.search.candidates_per_dim,
             "local_starts": p.search.local_starts,
@@ -297,6 +303,8 @@ pub fn problem_from_json(v: &Value) -> Result<Problem, String> {
         paper,
         crowding: crate::problem::parse_crowding(v["crowding"].as_str().unwrap_or("spec"))
             .map_err(|e| e.to_string())?,
+        // Journals before the stopping rule have none.
+        stop_at: v["stop_at"].as_f64(),
         // A journal without a search record gets the defaults.
         search: {
             let d = SearchSettings::default();
@@ -360,6 +368,8 @@ struct Runner<'a> {
     next_id: u64,
     batch_no: usize,
     last_failure: String,
+    /// Fixed Monte Carlo points of the misclassified-share estimate.
+    share_points: Vec<f64>,
 }
 
 /// Runs a new study of `p` in `run.dir` (which must not hold a journal yet).
@@ -442,6 +452,8 @@ impl<'a> Runner<'a> {
             outcome: StudyOutcome {
                 samples: Vec::new(),
                 convergence: Vec::new(),
+                shares: Vec::new(),
+                stopped_early: false,
                 failed: 0,
                 evaluated: 0,
             },
@@ -449,6 +461,10 @@ impl<'a> Runner<'a> {
             next_id: 0,
             batch_no: 0,
             last_failure: String::new(),
+            share_points: match p.qoi {
+                Qoi::Lle => crate::bench_classify::share_points(&p.lower(), &p.upper()),
+                Qoi::StickingTime => Vec::new(),
+            },
         })
     }
 
@@ -484,7 +500,7 @@ impl<'a> Runner<'a> {
                 let mut replay = proposals.into_iter();
                 loop {
                     let remaining = self.p.budget.saturating_sub(self.observed());
-                    if remaining == 0 {
+                    if remaining == 0 || self.stop_now() {
                         break;
                     }
                     let k = if self.batch_no == 0 {
@@ -640,6 +656,8 @@ impl<'a> Runner<'a> {
                 .saturating_sub(self.observed() + pending.len());
             let k = if self.observed() + pending.len() < self.p.initial {
                 initial_left
+            } else if self.stop_now() {
+                0
             } else {
                 room
             };
@@ -735,9 +753,36 @@ impl<'a> Runner<'a> {
         if let Some(score) = self.score()? {
             self.outcome.convergence.push((self.observed(), score));
         }
+        if self.p.qoi == Qoi::Lle {
+            if let Some(model) = self.sampler.surrogate().model() {
+                let share = crate::bench_classify::misclassified_share(model, &self.share_points)?;
+                let ys = self.sampler.values();
+                let both = ys.iter().any(|&v| v >= 0.0) && ys.iter().any(|&v| v < 0.0);
+                self.outcome.shares.push((self.observed(), share, both));
+            }
+        }
         let live = self.dispatcher.as_ref().map_or(0, Dispatcher::live_workers);
         self.tick(live);
         Ok(())
+    }
+
+    /// Whether the stopping rule ends the study now: both classes sampled and the estimated
+    /// misclassified share below `stop_at`.
+    fn stop_now(&mut self) -> bool {
+        let stop = self.p.stop_at.is_some_and(|t| {
+            self.outcome
+                .shares
+                .last()
+                .is_some_and(|&(n, s, both)| n == self.observed() && both && s < t)
+        });
+        if stop && !self.outcome.stopped_early && self.observed() < self.p.budget {
+            self.outcome.stopped_early = true;
+            tracing::info!(
+                samples = self.observed(),
+                "stopping rule: estimated misclassified share below the threshold"
+            );
+        }
+        stop
     }
 
     fn score(&self) -> Result<Option<Score>, StudyError> {
@@ -879,14 +924,32 @@ fn write_outputs(
     };
     write("samples.csv", &s)?;
     let mut c = String::from(match p.qoi {
-        Qoi::Lle => "samples,ap_positive,ap_negative\n",
+        Qoi::Lle => "samples,ap_positive,ap_negative,misclassified_share\n",
         Qoi::StickingTime => "samples,mae,rmse,rmae,r2\n",
     });
+    let share_at = |n: usize| {
+        out.shares
+            .iter()
+            .find(|s| s.0 == n)
+            .map_or(String::new(), |s| s.1.to_string())
+    };
+    if p.qoi == Qoi::Lle && out.convergence.is_empty() {
+        // No reference: the share estimate alone.
+        for (n, share, _) in &out.shares {
+            let _ = writeln!(c, "{n},,,{share}");
+        }
+    }
     for (n, sc) in &out.convergence {
         match sc {
             Score::Class(a) => {
                 let f = |v: Option<f64>| v.map_or(String::new(), |v| (100.0 * v).to_string());
-                let _ = writeln!(c, "{n},{},{}", f(a.positive), f(a.negative));
+                let _ = writeln!(
+                    c,
+                    "{n},{},{},{}",
+                    f(a.positive),
+                    f(a.negative),
+                    share_at(*n)
+                );
             }
             Score::Regression(r) => {
                 let _ = writeln!(c, "{n},{},{},{},{}", r.mae, r.rmse, r.rmae, r.r2);
@@ -899,6 +962,8 @@ fn write_outputs(
         "samples": out.samples.len(),
         "failed": out.failed,
         "final": out.final_score().map(Score::to_json),
+        "misclassified_share": out.shares.last().map(|s| s.1),
+        "stopped_early": out.stopped_early,
         "paper": problem_to_json(p)["paper"],
         "reference": reference.map(|r| json!({"path": r.path.display().to_string(), "points": r.x.len()})),
         "hyperparameters": sampler.surrogate().model().map(|m| m.hyperparameters().length_scales().to_vec()),

@@ -365,3 +365,73 @@ fn paper_reproduction_of_one_part_reports_and_resumes() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown part `P9`"));
     assert!(!bad_out.exists());
 }
+
+/// `--stop-at`: the study ends before its budget once both classes are sampled and the
+/// estimated misclassified share is below the threshold; the share is in convergence.csv
+/// and metrics.json, and a study without the rule runs to its budget.
+#[test]
+fn stopping_rule_ends_a_classification_study_early() {
+    let study = Study::new("stop");
+    let toml = study.path("p1.toml");
+    // P1's box: the initial TPLHD has chaotic and regular points.
+    std::fs::write(
+        &toml,
+        "name = \"S1\"\nqoi = \"lle\"\n[vary]\nOmega = [0.2, 1.0]\n[fixed]\nK1 = 1.0\nK2 = 0.0\n\
+         [study]\nbudget = 20\ninitial = 8\nbatch = 2\n[evaluation]\nt_average = 600\nblocks = 6\n",
+    )
+    .unwrap();
+    let run = |out: &str, extra: &[&str]| {
+        let dir = study.path(out);
+        let mut args = vec![
+            "run",
+            "--problem",
+            toml.to_str().unwrap(),
+            "--reference",
+            "none",
+            "--out",
+            dir.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        wait_ok(
+            coordinator(&study, &args).spawn().unwrap(),
+            Duration::from_secs(240),
+        );
+        let m: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("metrics.json")).unwrap())
+                .unwrap();
+        let conv = std::fs::read_to_string(dir.join("convergence.csv")).unwrap();
+        (m, conv)
+    };
+    let (m, conv) = run("stopped", &["--stop-at", "0.45"]);
+    assert_eq!(m["stopped_early"], true, "{m}");
+    let n = m["samples"].as_u64().unwrap();
+    assert!((8..20).contains(&n), "{m}");
+    let mut lines = conv.lines();
+    assert_eq!(
+        lines.next(),
+        Some("samples,ap_positive,ap_negative,misclassified_share")
+    );
+    let shares: Vec<f64> = lines
+        .map(|l| l.rsplit(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert!(!shares.is_empty() && shares.iter().all(|s| (0.0..=0.5).contains(s)));
+    assert!(*shares.last().unwrap() < 0.45);
+    let (m, _) = run("full", &[]);
+    assert_eq!(m["stopped_early"], false, "{m}");
+    assert_eq!(m["samples"].as_u64(), Some(20));
+    // A threshold outside (0, 0.5) is a usage error.
+    let bad = coordinator(
+        &study,
+        &[
+            "run",
+            "--problem",
+            toml.to_str().unwrap(),
+            "--stop-at",
+            "0.9",
+        ],
+    )
+    .output()
+    .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("stop_at"));
+}

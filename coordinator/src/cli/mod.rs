@@ -166,6 +166,12 @@ pub struct RunStudyArgs {
     /// Lyapunov estimator over the problem's own (P1–P5: paper).
     #[command(flatten)]
     estimator: EstimatorArgs,
+    /// Classification: stop before the budget once both classes are sampled and the
+    /// estimated misclassified share of the domain (the kriging's mean probability of a
+    /// wrong sign over fixed Monte Carlo points, in convergence.csv) falls below SHARE,
+    /// e.g. 0.005.
+    #[arg(long, value_name = "SHARE")]
+    stop_at: Option<f64>,
     /// Run this many seeds (seed, seed+1, …) and report mean and spread.
     #[arg(long, default_value_t = 1)]
     repeat: usize,
@@ -593,6 +599,9 @@ fn run_study(a: RunStudyArgs) -> Result<(), CliError> {
         p.reference_size = v;
     }
     apply_estimator_args(&mut p, &a.estimator)?;
+    if a.stop_at.is_some() {
+        p.stop_at = a.stop_at;
+    }
     p.validate().map_err(usage)?;
     if a.repeat == 0 {
         return Err(usage(anyhow!("--repeat must be at least 1")));
