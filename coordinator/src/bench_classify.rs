@@ -18,7 +18,8 @@ use crate::kriging::{Kriging, PredictionBuffers};
 use crate::metrics::class_accuracy;
 use crate::problem::Crowding;
 use crate::sampling::{
-    normal_cdf, random_lhs_unit, testfns::TestFunction, KdTree, Sampler, SamplerKind, SamplingError,
+    normal_cdf, random_lhs_unit, testfns::TestFunction, AdaptiveSampler, KdTree, MiVorStats,
+    Sampler, SamplerKind, SamplingError,
 };
 use crate::study::sampler_config;
 use rand::SeedableRng;
@@ -191,6 +192,12 @@ pub struct BenchRun {
     pub curve: Vec<Scored>,
     /// Wall time of the study (s), scoring excluded.
     pub seconds: f64,
+    /// MiVor's move counts (explore, boundary, variance, crowded); `None` for the others.
+    pub moves: Option<MiVorStats>,
+    /// Median distance (normalised coordinates) of the adaptive samples to the reference
+    /// class boundary: from a sample to the nearest reference point of the other class than
+    /// the reference point nearest to it.
+    pub boundary_distance: f64,
 }
 
 /// Reference points in normalised coordinates (row-major), for the nearest-point simulator.
@@ -234,7 +241,20 @@ pub fn run_one(
     let cfg = sampler_config(
         s.kind, &p.lower, &p.upper, p.budget, p.initial, seed, s.crowding,
     );
-    let mut sampler: Box<dyn Sampler> = cfg.validate()?.build()?;
+    let valid = cfg.validate()?;
+    let mut adaptive = match s.kind {
+        SamplerKind::Tplhd | SamplerKind::RandomLhs => None,
+        _ => Some(AdaptiveSampler::new(&valid)?),
+    };
+    let mut one_shot = match adaptive {
+        None => Some(valid.build()?),
+        Some(_) => None,
+    };
+    let sampler: &mut dyn Sampler = match (&mut adaptive, &mut one_shot) {
+        (Some(a), _) => a,
+        (None, Some(o)) => o.as_mut(),
+        (None, None) => return Err(SamplingError::WrongKind { kind: s.kind }),
+    };
     let flat_ref: Vec<f64> = p.reference_x.iter().flatten().copied().collect();
     let mut curve = Vec::new();
     let mut seconds = 0.0;
@@ -272,13 +292,60 @@ pub fn run_one(
                 && sampler.values().iter().any(|&v| v < 0.0),
         });
     }
+    let boundary_distance = boundary_distance(
+        p,
+        &sampler.samples()[p.initial.min(sampler.samples().len())..],
+    );
+    let moves = adaptive.as_ref().and_then(|a| a.mivor_state()).map(|m| m.1);
     Ok(BenchRun {
         problem: p.name.clone(),
         sampler: s.name,
         seed,
         curve,
         seconds,
+        moves,
+        boundary_distance,
     })
+}
+
+/// Median distance of `samples` to the reference class boundary (see
+/// [`BenchRun::boundary_distance`]); NaN without samples or with one class only.
+fn boundary_distance(p: &BenchProblem, samples: &[Vec<f64>]) -> f64 {
+    let d = p.lower.len();
+    let norm = |x: &[f64]| -> Vec<f64> {
+        (0..d)
+            .map(|k| (x[k] - p.lower[k]) / (p.upper[k] - p.lower[k]))
+            .collect()
+    };
+    let all = normalised_reference(p);
+    let class: Vec<bool> = p.reference_y.iter().map(|&y| y >= 0.0).collect();
+    let split = |c: bool| -> Vec<f64> {
+        all.chunks_exact(d)
+            .zip(&class)
+            .filter(|(_, &k)| k == c)
+            .flat_map(|(x, _)| x.to_vec())
+            .collect()
+    };
+    let (pos, neg) = (split(true), split(false));
+    if pos.is_empty() || neg.is_empty() || samples.is_empty() {
+        return f64::NAN;
+    }
+    let (tall, tpos, tneg) = (
+        KdTree::new(&all, d),
+        KdTree::new(&pos, d),
+        KdTree::new(&neg, d),
+    );
+    let mut dist: Vec<f64> = samples
+        .iter()
+        .map(|x| {
+            let u = norm(x);
+            let own = class[tall.nearest(&u).0];
+            let other = if own { &tneg } else { &tpos };
+            other.nearest(&u).1.sqrt()
+        })
+        .collect();
+    dist.sort_by(f64::total_cmp);
+    dist[dist.len() / 2]
 }
 
 /// Mean and (sample) standard deviation of the finite values.

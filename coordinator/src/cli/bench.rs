@@ -254,6 +254,55 @@ fn summarise(
         }
         s.push('\n');
     }
+    let _ = writeln!(
+        s,
+        "Where the adaptive samples go: median distance (normalised) of the samples after the \
+         initial design to the reference class boundary, mean over seeds; for MiVor also the \
+         shares of its steps that explored (MIPT), exploited toward the other class, took the \
+         cell's variance point, or were crowded.\n"
+    );
+    let _ = write!(s, "| sampler |");
+    for p in problems {
+        let _ = write!(s, " {} |", p.name);
+    }
+    let _ = write!(s, "\n|---|");
+    for _ in problems {
+        let _ = write!(s, "---|");
+    }
+    s.push('\n');
+    for b in samplers {
+        let _ = write!(s, "| {} |", b.name);
+        for p in problems {
+            let runs = runs_of(all, &p.name, b.name);
+            let (dm, _) = mean_sd(&runs.iter().map(|r| r.boundary_distance).collect::<Vec<_>>());
+            let _ = write!(s, " {dm:.4}");
+            let tot = runs
+                .iter()
+                .filter_map(|r| r.moves)
+                .fold([0usize; 4], |a, m| {
+                    [
+                        a[0] + m.explore,
+                        a[1] + m.boundary,
+                        a[2] + m.variance,
+                        a[3] + m.crowded,
+                    ]
+                });
+            let n: usize = tot.iter().sum();
+            if n > 0 {
+                let pc = |k: usize| 100.0 * tot[k] as f64 / n as f64;
+                let _ = write!(
+                    s,
+                    " (explore {:.0} %, boundary {:.0} %, variance {:.0} %, crowded {:.0} %)",
+                    pc(0),
+                    pc(1),
+                    pc(2),
+                    pc(3)
+                );
+            }
+            s.push_str(" |");
+        }
+        s.push('\n');
+    }
     s
 }
 
