@@ -219,6 +219,18 @@ pub fn preset(name: &str) -> Result<Problem, ProblemError> {
             }
         };
     let d = vary.len();
+    let mut eval = preset_eval(qoi);
+    if matches!(name.to_ascii_uppercase().as_str(), "P3" | "P5") {
+        // μk down to 0.08 (P3) and 0.10 (P5): RK4 at 0.005 s is unstable on the bristle
+        // dynamics below μk ≈ 0.10-0.11 (λ1 of 3-24 1/s at 1745 of 10 000 P3 points), at
+        // 0.0025 s it is stable over both boxes (docs/lyapunov-estimators.md).
+        if let Some(l) = eval.lyapunov.as_mut() {
+            l.method = Method::AxisJacobian {
+                delta: worker::lyapunov::PAPER_DELTA,
+                step: PAPER_SMALL_MU_MAP_STEP,
+            };
+        }
+    }
     let problem = Problem {
         name: name.to_ascii_uppercase(),
         qoi,
@@ -229,7 +241,7 @@ pub fn preset(name: &str) -> Result<Problem, ProblemError> {
         },
         vary,
         base,
-        eval: preset_eval(qoi),
+        eval,
         sampler,
         budget,
         initial,
@@ -245,6 +257,9 @@ pub fn preset(name: &str) -> Result<Problem, ProblemError> {
     problem.validate()?;
     Ok(problem)
 }
+
+/// Map step of the paper's estimator on the presets whose μk goes below 0.15 (P3, P5).
+pub const PAPER_SMALL_MU_MAP_STEP: f64 = 0.0025;
 
 /// Evaluation settings of the presets: LLE problems use the paper's estimator
 /// ([`EvalSettings::paper`]), which made the paper's maps.
@@ -826,7 +841,14 @@ mod tests {
         use worker::lyapunov::{LyapunovSettings, Method};
         for name in ["P1", "P2", "P3", "P4", "P5"] {
             let p = preset(name).unwrap();
-            assert_eq!(p.eval.lyapunov, Some(LyapunovSettings::paper()), "{name}");
+            let mut want = LyapunovSettings::paper();
+            if name == "P3" || name == "P5" {
+                want.method = Method::AxisJacobian {
+                    delta: 1e-4,
+                    step: 0.0025,
+                };
+            }
+            assert_eq!(p.eval.lyapunov, Some(want), "{name}");
             assert_eq!(p.crowding, Crowding::Authors, "{name}");
         }
         assert_eq!(preset("P0").unwrap().eval.lyapunov, None);

@@ -100,7 +100,25 @@ pub enum EvalError {
     /// The Lyapunov estimate failed (or its settings are invalid).
     #[error(transparent)]
     Lyapunov(#[from] LyapunovError),
+    /// The paper's estimator gave an exponent only a numerically unstable RK4 map produces.
+    #[error(
+        "the paper's estimator gave LLE = {lle:.3} 1/s: its RK4 map with h = {step} s is \
+         unstable here (the oscillator's exponents are below {UNSTABLE_LLE} 1/s); use a \
+         smaller --map-step (0.0025 s is stable on every preset)"
+    )]
+    UnstableMap {
+        /// The exponent obtained.
+        lle: f64,
+        /// The map step.
+        step: f64,
+    },
 }
+
+/// An LLE above this (1/s) from the paper's estimator on the oscillator is the signature of
+/// an unstable RK4 map, not of chaos: the chaotic exponents of every preset are below
+/// 0.07 1/s, while RK4 beyond its stability limit on the bristle dynamics (h = 0.005 s at
+/// μk ≲ 0.11) gives 3–24 1/s.
+pub const UNSTABLE_LLE: f64 = 1.0;
 
 /// Result of one evaluation.
 #[derive(Debug, Clone, PartialEq)]
