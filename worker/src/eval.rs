@@ -154,6 +154,14 @@ pub fn evaluate(p: &Params, s: &EvalSettings) -> Result<Evaluation, EvalError> {
         let sticking = sticking_time(p, s)?;
         let est =
             lyapunov::estimate_exponents(Oscillator::new(*p), 0.0, &INITIAL_STATE, ls, &s.solver)?;
+        if let lyapunov::Method::AxisJacobian { step, .. } = ls.method {
+            if est.lle() > UNSTABLE_LLE {
+                return Err(EvalError::UnstableMap {
+                    lle: est.lle(),
+                    step,
+                });
+            }
+        }
         let stats = Stats {
             accepted: sticking.stats.accepted + est.stats.accepted,
             rejected: sticking.stats.rejected + est.stats.rejected,

@@ -81,3 +81,30 @@ fn sticking_time_does_not_depend_on_the_estimator() {
         .sticking_time;
     assert!((a - b).abs() < 2e-3, "{a} vs {b}");
 }
+
+#[test]
+fn an_unstable_map_is_an_error_not_chaos() {
+    // P3's corner μk = 0.08: RK4 at h = 0.005 s is beyond its stability limit on the bristle
+    // dynamics (λ1 ≈ +18 1/s, no physical exponent of the oscillator exceeds 0.1 1/s); at
+    // 0.0025 s it is stable and the exponent is small.
+    let mut r = RawParams::default();
+    r.set(ParamName::K1, 1.0)
+        .set(ParamName::K2, 0.2)
+        .set(ParamName::MuK, 0.08);
+    let p = r.check().unwrap();
+    let e = evaluate(&p, &EvalSettings::paper()).unwrap_err();
+    assert!(
+        matches!(e, worker::eval::EvalError::UnstableMap { step, .. } if step == 0.005),
+        "{e}"
+    );
+    assert!(e.to_string().contains("--map-step"), "{e}");
+    let mut fine = EvalSettings::paper();
+    if let Some(l) = fine.lyapunov.as_mut() {
+        l.method = Method::AxisJacobian {
+            delta: 1e-4,
+            step: 0.0025,
+        };
+    }
+    let l = evaluate(&p, &fine).unwrap().lyapunov.unwrap();
+    assert!(l.lle().abs() < 0.1, "{l:?}");
+}
