@@ -195,7 +195,8 @@ impl LyapunovSettings {
     /// The paper's estimator ([`Method::PAPER`]: δ = 1e-4 on every axis, RK4 map with
     /// h = 0.005 s) with a 200 s transient and up to 800 s of averaging in 20 blocks of 40 s,
     /// stopped after 5 blocks or later once `|λ1|` exceeds 5 standard errors: the settings
-    /// behind the shipped reference sets of P1–P5. On P1 at 201 points the early stop
+    /// behind the shipped reference sets of P1, P2 and P4 (P3 and P5, whose μk goes down to
+    /// 0.08 and 0.10, need h = 0.0025 s for RK4 to stay stable). On P1 at 201 points the early stop
     /// changes no sign against the full 800 s and saves 35 % of the time (see
     /// `docs/lyapunov-estimators.md` and `BENCHMARKS.md`).
     pub fn paper() -> Self {
