@@ -270,7 +270,7 @@ pub fn run_one(
         sampler.observe(&x, eval(&x))?;
         seconds += t.elapsed().as_secs_f64();
         let n = sampler.samples().len();
-        let due = n == p.budget || (n >= p.initial && (n - p.initial) % every == 0);
+        let due = n == p.budget || (n >= p.initial && (n - p.initial).is_multiple_of(every));
         if !due {
             continue;
         }
