@@ -237,6 +237,16 @@ impl LyapunovSettings {
         if self.blocks < 2 {
             return bad("blocks", "must be at least 2");
         }
+        if let Method::AxisJacobian { step, .. } = self.method {
+            // The map advances in whole steps: the transient and the blocks must be made of
+            // them.
+            map::steps_of(self.t_transient, step, "t_transient")?;
+            map::steps_of(
+                self.t_average / self.blocks as f64,
+                step,
+                "t_average / blocks",
+            )?;
+        }
         if !(self.max_growth >= 1.0 && self.max_growth.is_finite()) {
             return bad("max_growth", "must be >= 1 and finite");
         }

@@ -167,7 +167,7 @@ fn axpy(out: &mut [f64], y: &[f64], a: f64, k: &[f64]) {
 }
 
 /// Number of map steps covering `duration` (a whole number of steps of `h` is required).
-fn steps_of(duration: f64, h: f64, name: &'static str) -> Result<u64, LyapunovError> {
+pub(super) fn steps_of(duration: f64, h: f64, name: &'static str) -> Result<u64, LyapunovError> {
     let steps = (duration / h).round();
     if duration > 0.0 && steps < 1.0 {
         return Err(LyapunovError::InvalidSetting {
