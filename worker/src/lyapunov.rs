@@ -410,9 +410,7 @@ pub fn estimate<S: DynamicalSystem>(
 
     let t_avg_start = t0 + s.t_transient;
     let block_len = s.t_average / s.blocks as f64;
-    let mut sums = vec![0.0; k];
-    // Block sums of ln R_jj, block-major: block_sums[b * k + j].
-    let mut block_sums: Vec<f64> = Vec::with_capacity(s.blocks * k);
+    let mut averages = BlockAverages::new(k, s.blocks, block_len);
     let mut r_diag = vec![0.0; k];
     let mut averaged_steps = 0;
 
@@ -463,25 +461,13 @@ pub fn estimate<S: DynamicalSystem>(
     if s.t_transient > 0.0 {
         run_to(&mut solver, t_avg_start, None, &mut averaged_steps)?;
     }
-    let mut used = 0;
-    while used < s.blocks {
+    while averages.used() < s.blocks {
         let mut acc = vec![0.0; k];
-        let stop = t_avg_start + (used + 1) as f64 * block_len;
+        let stop = t_avg_start + (averages.used() + 1) as f64 * block_len;
         run_to(&mut solver, stop, Some(&mut acc), &mut averaged_steps)?;
-        block_sums.extend_from_slice(&acc);
-        used += 1;
-        if let Some(es) = s.early_stop {
-            if used >= es.min_blocks {
-                let (mean, se) = mean_and_error(&block_sums, k, 0, block_len);
-                if mean.abs() > es.confidence * se {
-                    break;
-                }
-            }
+        if averages.push(&acc, s.early_stop) {
+            break;
         }
-    }
-    let t_averaged = used as f64 * block_len;
-    for (j, acc) in sums.iter_mut().enumerate() {
-        *acc = (0..used).map(|b| block_sums[b * k + j]).sum();
     }
     // Keep integrating the reference (for other observers) if they need a longer run.
     let t_min_end = t_min_end.max(solver.t());
@@ -489,19 +475,64 @@ pub fn estimate<S: DynamicalSystem>(
         let mut ignore = 0;
         run_to(&mut solver, t_min_end, None, &mut ignore)?;
     }
-    let exponents: Vec<f64> = sums.iter().map(|v| v / t_averaged).collect();
-    let uncertainty = (0..k)
-        .map(|j| mean_and_error(&block_sums, k, j, block_len).1)
-        .collect();
-    let blocks = (0..used).map(|b| block_sums[b * k] / block_len).collect();
-    Ok(LyapunovEstimate {
-        exponents,
-        uncertainty,
-        blocks,
-        t_averaged,
-        stats: solver.stats(),
-        averaged_steps,
-    })
+    Ok(averages.finish(solver.stats(), averaged_steps))
+}
+
+/// The block sums of `ln R_jj` of an estimate (block-major: `sums[b k + j]`), the early
+/// stop on them, and the exponents, standard errors and block estimates that follow.
+struct BlockAverages {
+    k: usize,
+    block_len: f64,
+    sums: Vec<f64>,
+}
+
+impl BlockAverages {
+    fn new(k: usize, blocks: usize, block_len: f64) -> Self {
+        Self {
+            k,
+            block_len,
+            sums: Vec::with_capacity(blocks * k),
+        }
+    }
+
+    /// Blocks so far.
+    fn used(&self) -> usize {
+        self.sums.len() / self.k
+    }
+
+    /// Adds one block's sums; `true` once the early stop `es` ends the averaging.
+    fn push(&mut self, acc: &[f64], es: Option<EarlyStop>) -> bool {
+        self.sums.extend_from_slice(acc);
+        match es {
+            Some(es) if self.used() >= es.min_blocks => {
+                let (mean, se) = mean_and_error(&self.sums, self.k, 0, self.block_len);
+                mean.abs() > es.confidence * se
+            }
+            _ => false,
+        }
+    }
+
+    fn finish(self, stats: Stats, averaged_steps: u64) -> LyapunovEstimate {
+        let (k, used) = (self.k, self.used());
+        let t_averaged = used as f64 * self.block_len;
+        let exponents = (0..k)
+            .map(|j| (0..used).map(|b| self.sums[b * k + j]).sum::<f64>() / t_averaged)
+            .collect();
+        let uncertainty = (0..k)
+            .map(|j| mean_and_error(&self.sums, k, j, self.block_len).1)
+            .collect();
+        let blocks = (0..used)
+            .map(|b| self.sums[b * k] / self.block_len)
+            .collect();
+        LyapunovEstimate {
+            exponents,
+            uncertainty,
+            blocks,
+            t_averaged,
+            stats,
+            averaged_steps,
+        }
+    }
 }
 
 /// Exponents of `sys` from `x0` at `t0` by any [`Method`]: the flow estimators integrate with

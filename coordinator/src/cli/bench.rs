@@ -177,6 +177,24 @@ pub(super) fn bench_classify(a: BenchArgs) -> Result<(), CliError> {
     Ok(())
 }
 
+/// A Markdown table header: `first`, then one column per problem (with its budget if
+/// `budget`).
+fn header(s: &mut String, first: &str, problems: &[BenchProblem], budget: bool) {
+    let _ = write!(s, "| {first} |");
+    for p in problems {
+        if budget {
+            let _ = write!(s, " {} ({}) |", p.name, p.budget);
+        } else {
+            let _ = write!(s, " {} |", p.name);
+        }
+    }
+    let _ = write!(s, "\n|---|");
+    for _ in problems {
+        let _ = write!(s, "---|");
+    }
+    s.push('\n');
+}
+
 fn runs_of<'a>(all: &'a [BenchRun], p: &str, s: &str) -> Vec<&'a BenchRun> {
     all.iter()
         .filter(|r| r.problem == p && r.sampler == s)
@@ -197,15 +215,7 @@ fn summarise(
         "a_p(≥0) / a_p(<0) in % at the budget, mean ± sd over {} seeds; wall time per study (s)\n",
         a.seeds
     );
-    let _ = write!(s, "| sampler |");
-    for p in problems {
-        let _ = write!(s, " {} ({}) |", p.name, p.budget);
-    }
-    let _ = write!(s, "\n|---|");
-    for _ in problems {
-        let _ = write!(s, "---|");
-    }
-    s.push('\n');
+    header(&mut s, "sampler", problems, true);
     for b in samplers {
         let _ = write!(s, "| {} |", b.name);
         for p in problems {
@@ -229,15 +239,7 @@ fn summarise(
          there, against the budget's.\n"
     );
     for b in samplers {
-        let _ = write!(s, "| {} threshold |", b.name);
-        for p in problems {
-            let _ = write!(s, " {} |", p.name);
-        }
-        let _ = write!(s, "\n|---|");
-        for _ in problems {
-            let _ = write!(s, "---|");
-        }
-        s.push('\n');
+        header(&mut s, &format!("{} threshold", b.name), problems, false);
         for &t in &a.stop_at {
             let _ = write!(s, "| {t} |");
             for p in problems {
@@ -261,15 +263,7 @@ fn summarise(
          shares of its steps that explored (MIPT), exploited toward the other class, took the \
          cell's variance point, or were crowded.\n"
     );
-    let _ = write!(s, "| sampler |");
-    for p in problems {
-        let _ = write!(s, " {} |", p.name);
-    }
-    let _ = write!(s, "\n|---|");
-    for _ in problems {
-        let _ = write!(s, "---|");
-    }
-    s.push('\n');
+    header(&mut s, "sampler", problems, false);
     for b in samplers {
         let _ = write!(s, "| {} |", b.name);
         for p in problems {

@@ -15,7 +15,7 @@
 //! cheap, smooth function of its argument), and at `h = 0.005 s` it is stable on the
 //! bristle dynamics (at `h = 0.01 s` it is not, and every point looks chaotic).
 
-use super::{mean_and_error, orthonormalise, LyapunovError, LyapunovEstimate, LyapunovSettings};
+use super::{orthonormalise, BlockAverages, LyapunovError, LyapunovEstimate, LyapunovSettings};
 use crate::ode::Stats;
 use crate::system::DynamicalSystem;
 
@@ -204,10 +204,9 @@ pub(super) fn estimate<S: DynamicalSystem>(
         map.step(&mut r_log)?;
     }
     let block_time = block_steps as f64 * h;
-    let mut block_sums: Vec<f64> = Vec::with_capacity(s.blocks * k);
-    let mut used = 0;
+    let mut averages = BlockAverages::new(k, s.blocks, block_time);
     let mut averaged_steps = 0;
-    while used < s.blocks {
+    while averages.used() < s.blocks {
         let mut acc = vec![0.0; k];
         for _ in 0..block_steps {
             map.step(&mut r_log)?;
@@ -216,37 +215,16 @@ pub(super) fn estimate<S: DynamicalSystem>(
             }
         }
         averaged_steps += block_steps;
-        block_sums.extend_from_slice(&acc);
-        used += 1;
-        if let Some(es) = s.early_stop {
-            if used >= es.min_blocks {
-                let (mean, se) = mean_and_error(&block_sums, k, 0, block_time);
-                if mean.abs() > es.confidence * se {
-                    break;
-                }
-            }
+        if averages.push(&acc, s.early_stop) {
+            break;
         }
     }
-    let t_averaged = used as f64 * block_time;
-    let exponents = (0..k)
-        .map(|j| (0..used).map(|b| block_sums[b * k + j]).sum::<f64>() / t_averaged)
-        .collect();
-    let uncertainty = (0..k)
-        .map(|j| mean_and_error(&block_sums, k, j, block_time).1)
-        .collect();
-    let blocks = (0..used).map(|b| block_sums[b * k] / block_time).collect();
-    Ok(LyapunovEstimate {
-        exponents,
-        uncertainty,
-        blocks,
-        t_averaged,
-        stats: Stats {
-            accepted: map.steps,
-            rejected: 0,
-            rhs_calls: map.rhs_calls(),
-        },
-        averaged_steps,
-    })
+    let stats = Stats {
+        accepted: map.steps,
+        rejected: 0,
+        rhs_calls: map.rhs_calls(),
+    };
+    Ok(averages.finish(stats, averaged_steps))
 }
 
 #[cfg(test)]
