@@ -10,66 +10,18 @@
 //! 10 000-point TPLHD. Seeds and initial designs (TPLHD) are identical across samplers.
 //!
 //! Besides `a_p`, each scored step records the **estimated misclassified share** of the
-//! domain (probability of a wrong sign under the kriging mean and variance, averaged over
-//! fixed Monte Carlo points; see [`misclassified_share`]), the quantity behind the stopping
-//! rule `--stop-at`.
+//! domain ([`misclassified_share`], which every classification study reports too), the
+//! quantity behind the stopping rule `--stop-at`.
 
-use crate::kriging::{Kriging, PredictionBuffers};
+use crate::kriging::{Domain, PredictionBuffers};
 use crate::metrics::class_accuracy;
 use crate::problem::Crowding;
+pub use crate::sampling::{misclassified_share, share_points, SHARE_POINTS_PER_DIM};
 use crate::sampling::{
-    normal_cdf, random_lhs_unit, testfns::TestFunction, AdaptiveSampler, KdTree, MiVorStats,
-    Sampler, SamplerKind, SamplingError,
+    testfns::TestFunction, AdaptiveSampler, KdTree, MiVorStats, Sampler, SamplerKind, SamplingError,
 };
 use crate::study::sampler_config;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
-
-/// Monte Carlo points per input dimension of the misclassified-share estimate.
-pub const SHARE_POINTS_PER_DIM: usize = 2000;
-
-/// The estimated share of the domain whose sign the model gets wrong:
-/// `mean_j Φ(−|μ(x_j)| / σ(x_j))` over the points `xs` (original coordinates, row-major),
-/// the probability, under the kriging posterior, that the true sign differs from the
-/// predicted one, integrated by Monte Carlo.
-pub fn misclassified_share(model: &Kriging, xs: &[f64]) -> Result<f64, SamplingError> {
-    let n = xs.len() / model.dim();
-    if n == 0 {
-        return Ok(0.0);
-    }
-    let (mut mean, mut var) = (vec![0.0; n], vec![0.0; n]);
-    model.predict_batch(xs, &mut mean, &mut var, &mut PredictionBuffers::new())?;
-    let sum: f64 = mean
-        .iter()
-        .zip(&var)
-        .map(|(&m, &v)| {
-            let sd = v.max(0.0).sqrt();
-            if sd > 0.0 {
-                normal_cdf(-m.abs() / sd)
-            } else {
-                0.0
-            }
-        })
-        .sum();
-    Ok(sum / n as f64)
-}
-
-/// Fixed Monte Carlo points of the share estimate for a box (seeded, so every sampler and
-/// seed uses the same ones).
-pub fn share_points(lower: &[f64], upper: &[f64]) -> Vec<f64> {
-    let d = lower.len();
-    let mut rng = ChaCha8Rng::seed_from_u64(0x5EED_5A4E);
-    let u = random_lhs_unit(SHARE_POINTS_PER_DIM * d, d, &mut rng);
-    u.chunks_exact(d)
-        .flat_map(|p| {
-            p.iter()
-                .zip(lower.iter().zip(upper))
-                .map(|(t, (lo, hi))| lo + t * (hi - lo))
-                .collect::<Vec<_>>()
-        })
-        .collect()
-}
 
 /// Where a benchmark problem's values come from.
 #[derive(Debug, Clone)]
@@ -200,16 +152,18 @@ pub struct BenchRun {
     pub boundary_distance: f64,
 }
 
+/// `x` in the normalised coordinates of `dom`.
+fn normalised(dom: &Domain, x: &[f64]) -> Vec<f64> {
+    let mut u = vec![0.0; x.len()];
+    dom.normalise_into(x, &mut u);
+    u
+}
+
 /// Reference points in normalised coordinates (row-major), for the nearest-point simulator.
-fn normalised_reference(p: &BenchProblem) -> Vec<f64> {
+fn normalised_reference(p: &BenchProblem, dom: &Domain) -> Vec<f64> {
     p.reference_x
         .iter()
-        .flat_map(|x| {
-            x.iter()
-                .enumerate()
-                .map(|(k, v)| (v - p.lower[k]) / (p.upper[k] - p.lower[k]))
-                .collect::<Vec<_>>()
-        })
+        .flat_map(|x| normalised(dom, x))
         .collect()
 }
 
@@ -224,19 +178,15 @@ pub fn run_one(
     share_x: &[f64],
 ) -> Result<BenchRun, SamplingError> {
     let d = p.lower.len();
+    let dom = Domain::new(&p.lower, &p.upper)?;
     let npts = match p.simulator {
-        Simulator::Nearest => normalised_reference(p),
+        Simulator::Nearest => normalised_reference(p, &dom),
         Simulator::Function(_) => Vec::new(),
     };
     let tree = KdTree::new(&npts, d);
     let eval = |x: &[f64]| match p.simulator {
         Simulator::Function(f) => f(x),
-        Simulator::Nearest => {
-            let u: Vec<f64> = (0..d)
-                .map(|k| (x[k] - p.lower[k]) / (p.upper[k] - p.lower[k]))
-                .collect();
-            p.reference_y[tree.nearest(&u).0]
-        }
+        Simulator::Nearest => p.reference_y[tree.nearest(&normalised(&dom, x)).0],
     };
     let cfg = sampler_config(
         s.kind, &p.lower, &p.upper, p.budget, p.initial, seed, s.crowding,
@@ -294,6 +244,7 @@ pub fn run_one(
     }
     let boundary_distance = boundary_distance(
         p,
+        &dom,
         &sampler.samples()[p.initial.min(sampler.samples().len())..],
     );
     let moves = adaptive.as_ref().and_then(|a| a.mivor_state()).map(|m| m.1);
@@ -310,14 +261,9 @@ pub fn run_one(
 
 /// Median distance of `samples` to the reference class boundary (see
 /// [`BenchRun::boundary_distance`]); NaN without samples or with one class only.
-fn boundary_distance(p: &BenchProblem, samples: &[Vec<f64>]) -> f64 {
+fn boundary_distance(p: &BenchProblem, dom: &Domain, samples: &[Vec<f64>]) -> f64 {
     let d = p.lower.len();
-    let norm = |x: &[f64]| -> Vec<f64> {
-        (0..d)
-            .map(|k| (x[k] - p.lower[k]) / (p.upper[k] - p.lower[k]))
-            .collect()
-    };
-    let all = normalised_reference(p);
+    let all = normalised_reference(p, dom);
     let class: Vec<bool> = p.reference_y.iter().map(|&y| y >= 0.0).collect();
     let split = |c: bool| -> Vec<f64> {
         all.chunks_exact(d)
@@ -338,7 +284,7 @@ fn boundary_distance(p: &BenchProblem, samples: &[Vec<f64>]) -> f64 {
     let mut dist: Vec<f64> = samples
         .iter()
         .map(|x| {
-            let u = norm(x);
+            let u = normalised(dom, x);
             let own = class[tall.nearest(&u).0];
             let other = if own { &tneg } else { &tpos };
             other.nearest(&u).1.sqrt()
@@ -376,6 +322,7 @@ pub fn stop_point(run: &BenchRun, threshold: f64) -> Option<Scored> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sampling::normal_cdf;
     use crate::sampling::testfns::{SMALL_BUMP, TANH_FRONT};
 
     #[test]

@@ -5,7 +5,7 @@ use crate::sampling::{SamplerKind, SearchSettings};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use worker::eval::EvalSettings;
-use worker::lyapunov::Method;
+use worker::lyapunov::{LyapunovSettings, Method, OverrideError};
 use worker::params::{ParamError, ParamName, RawParams};
 
 /// The quantity a study models.
@@ -623,27 +623,27 @@ pub fn from_toml(text: &str) -> Result<Problem, ProblemError> {
                     "Lyapunov settings given for a sticking-time study",
                 ));
             };
-            if let Some(m) = e.lle_method.as_deref() {
-                // A change of estimator brings that estimator's defaults along.
-                let fresh = match m {
-                    "paper" => worker::lyapunov::LyapunovSettings::paper(),
-                    "perturbation" => worker::lyapunov::LyapunovSettings::default(),
-                    "tangent" => worker::lyapunov::LyapunovSettings {
-                        method: Method::Tangent,
-                        ..Default::default()
-                    },
-                    _ => {
-                        return Err(setting(
-                            "evaluation.lle_method",
-                            format!("'{m}' is not paper, perturbation or tangent"),
-                        ))
-                    }
-                };
-                if fresh.method.name() != l.method.name() {
-                    *l = fresh;
-                }
-            }
-            l.method = apply_estimator(l.method, e.delta, e.map_step)?;
+            let switch_to = match e.lle_method.as_deref() {
+                Some(m) => Some(LyapunovSettings::for_method(m).ok_or_else(|| {
+                    setting(
+                        "evaluation.lle_method",
+                        format!("'{m}' is not paper, perturbation or tangent"),
+                    )
+                })?),
+                None => None,
+            };
+            *l = l
+                .overridden(switch_to, e.delta, e.map_step)
+                .map_err(|err| match err {
+                    OverrideError::MapStepNeedsPaper => setting(
+                        "evaluation.map_step",
+                        "applies to lle_method = \"paper\" only",
+                    ),
+                    OverrideError::NotForTangent => setting(
+                        "evaluation",
+                        "delta and map_step do not apply to the tangent method",
+                    ),
+                })?;
             if let Some(v) = e.t_transient {
                 l.t_transient = v;
             }
@@ -657,41 +657,6 @@ pub fn from_toml(text: &str) -> Result<Problem, ProblemError> {
     }
     p.validate()?;
     Ok(p)
-}
-
-/// `method` with a perturbation size and map step given for it; an option the method does
-/// not use is an error.
-pub fn apply_estimator(
-    method: Method,
-    delta: Option<f64>,
-    map_step: Option<f64>,
-) -> Result<Method, ProblemError> {
-    Ok(match method {
-        Method::AxisJacobian { delta: d, step } => Method::AxisJacobian {
-            delta: delta.unwrap_or(d),
-            step: map_step.unwrap_or(step),
-        },
-        Method::Perturbation { delta: d } => {
-            if map_step.is_some() {
-                return Err(setting(
-                    "evaluation.map_step",
-                    "applies to lle_method = \"paper\" only",
-                ));
-            }
-            Method::Perturbation {
-                delta: delta.unwrap_or(d),
-            }
-        }
-        Method::Tangent => {
-            if delta.is_some() || map_step.is_some() {
-                return Err(setting(
-                    "evaluation",
-                    "delta and map_step do not apply to the tangent method",
-                ));
-            }
-            Method::Tangent
-        }
-    })
 }
 
 fn parse_qoi(s: &str) -> Result<Qoi, ProblemError> {

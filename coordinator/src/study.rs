@@ -462,7 +462,7 @@ impl<'a> Runner<'a> {
             batch_no: 0,
             last_failure: String::new(),
             share_points: match p.qoi {
-                Qoi::Lle => crate::bench_classify::share_points(&p.lower(), &p.upper()),
+                Qoi::Lle => crate::sampling::share_points(&p.lower(), &p.upper()),
                 Qoi::StickingTime => Vec::new(),
             },
         })
@@ -755,7 +755,7 @@ impl<'a> Runner<'a> {
         }
         if self.p.qoi == Qoi::Lle {
             if let Some(model) = self.sampler.surrogate().model() {
-                let share = crate::bench_classify::misclassified_share(model, &self.share_points)?;
+                let share = crate::sampling::misclassified_share(model, &self.share_points)?;
                 let ys = self.sampler.values();
                 let both = ys.iter().any(|&v| v >= 0.0) && ys.iter().any(|&v| v < 0.0);
                 self.outcome.shares.push((self.observed(), share, both));

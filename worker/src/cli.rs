@@ -1,9 +1,7 @@
 //! The `worker` command line: evaluate one point, or write a trajectory, in-process.
 
 use crate::eval::{evaluate, EvalSettings};
-use crate::lyapunov::{
-    EarlyStop, ErrorControl, LyapunovSettings, Method, Mode, PAPER_DELTA, PAPER_MAP_STEP,
-};
+use crate::lyapunov::{EarlyStop, ErrorControl, LyapunovSettings, Method, Mode, OverrideError};
 use crate::ode::SolverOptions;
 use crate::params::{ParamName, Params, RawParams, ZConvention};
 use crate::sticking::StickingSettings;
@@ -266,50 +264,35 @@ pub enum MethodArg {
     Tangent,
 }
 
+impl MethodArg {
+    /// The estimator's name in files (see [`Method::name`]).
+    pub fn name(self) -> &'static str {
+        match self {
+            MethodArg::Paper => "paper",
+            MethodArg::Perturbation => "perturbation",
+            MethodArg::Tangent => "tangent",
+        }
+    }
+}
+
 impl EstimatorArgs {
-    /// `current` with the given overrides; `--delta`/`--map-step` that the chosen method does
-    /// not use are usage errors.
-    pub fn apply(&self, current: Method) -> Result<Method, CliError> {
-        let kind = self.lle_method.unwrap_or(match current {
-            Method::Perturbation { .. } => MethodArg::Perturbation,
-            Method::Tangent => MethodArg::Tangent,
-            Method::AxisJacobian { .. } => MethodArg::Paper,
-        });
-        let method = match kind {
-            MethodArg::Paper => {
-                let (d0, h0) = match current {
-                    Method::AxisJacobian { delta, step } => (delta, step),
-                    _ => (PAPER_DELTA, PAPER_MAP_STEP),
-                };
-                Method::AxisJacobian {
-                    delta: self.delta.unwrap_or(d0),
-                    step: self.map_step.unwrap_or(h0),
-                }
-            }
-            MethodArg::Perturbation => {
-                if self.map_step.is_some() {
-                    return Err(usage(anyhow::anyhow!(
-                        "--map-step applies to --lle-method paper only"
-                    )));
-                }
-                let d0 = match current {
-                    Method::Perturbation { delta } => delta,
-                    _ => 1e-6,
-                };
-                Method::Perturbation {
-                    delta: self.delta.unwrap_or(d0),
-                }
-            }
-            MethodArg::Tangent => {
-                if self.delta.is_some() || self.map_step.is_some() {
-                    return Err(usage(anyhow::anyhow!(
-                        "--delta and --map-step do not apply to --lle-method tangent"
-                    )));
-                }
-                Method::Tangent
-            }
-        };
-        Ok(method)
+    /// `current` with the given options ([`LyapunovSettings::overridden`]): a change of
+    /// method brings that method's defaults along; `--delta`/`--map-step` that the chosen
+    /// method does not use are usage errors.
+    pub fn apply_to(&self, current: LyapunovSettings) -> Result<LyapunovSettings, CliError> {
+        let switch_to = self
+            .lle_method
+            .and_then(|m| LyapunovSettings::for_method(m.name()));
+        current
+            .overridden(switch_to, self.delta, self.map_step)
+            .map_err(|e| {
+                usage(anyhow::anyhow!(match e {
+                    OverrideError::MapStepNeedsPaper =>
+                        "--map-step applies to --lle-method paper only",
+                    OverrideError::NotForTangent =>
+                        "--delta and --map-step do not apply to --lle-method tangent",
+                }))
+            })
     }
 
     /// Whether any option was given.
@@ -346,11 +329,8 @@ impl LyapunovArgs {
             }
             return Ok(None);
         }
-        let base = match self.estimator.lle_method {
-            Some(MethodArg::Paper) => LyapunovSettings::paper(),
-            _ => LyapunovSettings::default(),
-        };
-        let method = self.estimator.apply(base.method)?;
+        let base = self.estimator.apply_to(LyapunovSettings::default())?;
+        let method = base.method;
         if method == Method::Tangent {
             return Err(usage(anyhow::anyhow!(
                 "--lle-method tangent needs an analytic Jacobian, which the friction oscillator \

@@ -66,6 +66,35 @@ impl Method {
         step: PAPER_MAP_STEP,
     };
 
+    /// `self` with a perturbation size and map step given for it (`None` keeps the current
+    /// value); an override the method does not use is an error.
+    pub fn with_overrides(
+        self,
+        delta: Option<f64>,
+        map_step: Option<f64>,
+    ) -> Result<Method, OverrideError> {
+        Ok(match self {
+            Method::AxisJacobian { delta: d, step } => Method::AxisJacobian {
+                delta: delta.unwrap_or(d),
+                step: map_step.unwrap_or(step),
+            },
+            Method::Perturbation { delta: d } => {
+                if map_step.is_some() {
+                    return Err(OverrideError::MapStepNeedsPaper);
+                }
+                Method::Perturbation {
+                    delta: delta.unwrap_or(d),
+                }
+            }
+            Method::Tangent => {
+                if delta.is_some() || map_step.is_some() {
+                    return Err(OverrideError::NotForTangent);
+                }
+                Method::Tangent
+            }
+        })
+    }
+
     /// Name used on command lines and in files: `paper`, `perturbation` or `tangent`.
     pub fn name(&self) -> &'static str {
         match self {
@@ -101,6 +130,18 @@ pub struct LyapunovSettings {
     pub max_growth: f64,
     /// Which components the step-size control watches.
     pub control: ErrorControl,
+}
+
+/// Why an estimator override does not fit the chosen method (callers word it in their own
+/// terms: command-line flags or problem-file keys).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum OverrideError {
+    /// A map step was given for a method without a map.
+    #[error("a map step applies to the paper's estimator only")]
+    MapStepNeedsPaper,
+    /// A perturbation size or map step was given for the tangent method.
+    #[error("a perturbation size or map step does not apply to the tangent method")]
+    NotForTangent,
 }
 
 /// Sequential stopping rule: after at least `min_blocks` blocks, stop as soon as
@@ -212,6 +253,36 @@ impl LyapunovSettings {
             }),
             ..Self::default()
         }
+    }
+
+    /// The defaults of the estimator named `name` (`paper`, `perturbation`, `tangent`).
+    pub fn for_method(name: &str) -> Option<Self> {
+        match name {
+            "paper" => Some(Self::paper()),
+            "perturbation" => Some(Self::default()),
+            "tangent" => Some(Self {
+                method: Method::Tangent,
+                ..Self::default()
+            }),
+            _ => None,
+        }
+    }
+
+    /// `self` switched to the estimator of `switch_to` (taking all its defaults) unless that
+    /// is already the current one, then with `delta` and `map_step` applied: the one rule
+    /// behind `--lle-method/--delta/--map-step` and `[evaluation]` in problem files.
+    pub fn overridden(
+        self,
+        switch_to: Option<Self>,
+        delta: Option<f64>,
+        map_step: Option<f64>,
+    ) -> Result<Self, OverrideError> {
+        let mut l = match switch_to {
+            Some(f) if f.method.name() != self.method.name() => f,
+            _ => self,
+        };
+        l.method = l.method.with_overrides(delta, map_step)?;
+        Ok(l)
     }
 
     /// Checks every setting.

@@ -11,9 +11,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::io::Write;
 use std::path::PathBuf;
 use std::time::Duration;
-use worker::cli::{
-    CliError, EstimatorArgs, LyapunovArgs, MethodArg, ParamArgs, SolverArgs, StickingArgs,
-};
+use worker::cli::{CliError, EstimatorArgs, LyapunovArgs, ParamArgs, SolverArgs, StickingArgs};
 use worker::params::ParamName;
 
 /// Plan and run stability studies of the friction oscillator.
@@ -389,20 +387,7 @@ fn apply_estimator_args(
             p.name
         )));
     };
-    if let Some(m) = e.lle_method {
-        let fresh = match m {
-            MethodArg::Paper => worker::lyapunov::LyapunovSettings::paper(),
-            MethodArg::Perturbation => worker::lyapunov::LyapunovSettings::default(),
-            MethodArg::Tangent => worker::lyapunov::LyapunovSettings {
-                method: worker::lyapunov::Method::Tangent,
-                ..Default::default()
-            },
-        };
-        if fresh.method.name() != l.method.name() {
-            *l = fresh;
-        }
-    }
-    l.method = e.apply(l.method)?;
+    *l = e.apply_to(*l)?;
     p.validate().map_err(usage)
 }
 

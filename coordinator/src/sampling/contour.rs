@@ -8,11 +8,15 @@
 //! - **EFF** (Bichon et al. 2008, expected feasibility function) with `ε = 2σ`: the expected
 //!   value of `max(ε − |G|, 0)` for `G ~ N(μ, σ²)`, in closed form.
 //! - **Straddle** (Bryan et al. 2005): `1.96 σ − |μ|`.
+//!
+//! Also the estimated misclassified share of the domain, the mean of the same posterior's
+//! wrong-sign probability `Φ(−|μ|/σ)` over fixed Monte Carlo points.
 
-use rand::Rng;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 use super::neighbours::KdTree;
-use super::{maximise, SamplingError, SearchOutcome, SearchSettings};
+use super::{maximise, random_lhs_unit, SamplingError, SearchOutcome, SearchSettings};
 use crate::kriging::{Kriging, PredictionBuffers};
 
 /// Which contour rule.
@@ -121,6 +125,51 @@ pub(crate) fn contour_search<R: Rng + ?Sized>(
         Ok(contour_criterion(rule, m[0], v[0]))
     };
     maximise(d, settings, rng, &[], &mut score, single)
+}
+
+/// Monte Carlo points per input dimension of the misclassified-share estimate.
+pub const SHARE_POINTS_PER_DIM: usize = 2000;
+
+/// The estimated share of the domain whose sign the model gets wrong:
+/// `mean_j Φ(−|μ(x_j)| / σ(x_j))` over the points `xs` (original coordinates, row-major),
+/// the probability, under the kriging posterior, that the true sign differs from the
+/// predicted one, integrated by Monte Carlo.
+pub fn misclassified_share(model: &Kriging, xs: &[f64]) -> Result<f64, SamplingError> {
+    let n = xs.len() / model.dim();
+    if n == 0 {
+        return Ok(0.0);
+    }
+    let (mut mean, mut var) = (vec![0.0; n], vec![0.0; n]);
+    model.predict_batch(xs, &mut mean, &mut var, &mut PredictionBuffers::new())?;
+    let sum: f64 = mean
+        .iter()
+        .zip(&var)
+        .map(|(&m, &v)| {
+            let sd = v.max(0.0).sqrt();
+            if sd > 0.0 {
+                normal_cdf(-m.abs() / sd)
+            } else {
+                0.0
+            }
+        })
+        .sum();
+    Ok(sum / n as f64)
+}
+
+/// Fixed Monte Carlo points of the share estimate for a box (seeded, so every sampler and
+/// seed uses the same ones).
+pub fn share_points(lower: &[f64], upper: &[f64]) -> Vec<f64> {
+    let d = lower.len();
+    let mut rng = ChaCha8Rng::seed_from_u64(0x5EED_5A4E);
+    let u = random_lhs_unit(SHARE_POINTS_PER_DIM * d, d, &mut rng);
+    u.chunks_exact(d)
+        .flat_map(|p| {
+            p.iter()
+                .zip(lower.iter().zip(upper))
+                .map(|(t, (lo, hi))| lo + t * (hi - lo))
+                .collect::<Vec<_>>()
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -41,7 +41,10 @@ pub use config::{
     CrowdingFallback, MepeSettings, MiVorSettings, SamplerConfig, SamplerKind, SamplerParameter,
     SearchSettings, ValidSamplerConfig,
 };
-pub use contour::{contour_criterion, normal_cdf, ContourRule};
+pub use contour::{
+    contour_criterion, misclassified_share, normal_cdf, share_points, ContourRule,
+    SHARE_POINTS_PER_DIM,
+};
 pub use eigf::eigf_criterion;
 pub use lhs::{random_lhs, random_lhs_unit};
 pub use mepe::{mepe_alpha, mepe_criterion};

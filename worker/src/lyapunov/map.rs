@@ -11,7 +11,8 @@
 //! exponent. That is the point: it is the estimator that made the paper's maps.
 //!
 //! Why classical RK4: the paper names no map; RK4 is the fixed-step method of the
-//! independent implementation the method note cites, it is explicit (so `G` is a
+//! independent implementation we checked against (`docs/lyapunov-estimators.md`), it is
+//! explicit (so `G` is a
 //! cheap, smooth function of its argument), and at `h = 0.005 s` it is stable on the
 //! bristle dynamics (at `h = 0.01 s` it is not, and every point looks chaotic).
 
