@@ -82,7 +82,12 @@ pub struct BenchSampler {
 }
 
 /// The samplers of the benchmark, by their row names.
-pub const SAMPLERS: [BenchSampler; 6] = [
+pub const SAMPLERS: [BenchSampler; 7] = [
+    BenchSampler {
+        name: "mivor-guided",
+        kind: SamplerKind::GuidedMiVor,
+        crowding: Crowding::Authors,
+    },
     BenchSampler {
         name: "mivor",
         kind: SamplerKind::MiVor,
@@ -142,6 +147,8 @@ pub struct BenchRun {
     pub seed: u64,
     /// Scores at the scored sample counts, increasing.
     pub curve: Vec<Scored>,
+    /// The kriging length scales (normalised coordinates) at each scored count of `curve`.
+    pub length_scales: Vec<Vec<f64>>,
     /// Wall time of the study (s), scoring excluded.
     pub seconds: f64,
     /// MiVor's move counts (explore, boundary, variance, crowded); `None` for the others.
@@ -207,6 +214,7 @@ pub fn run_one(
     };
     let flat_ref: Vec<f64> = p.reference_x.iter().flatten().copied().collect();
     let mut curve = Vec::new();
+    let mut length_scales = Vec::new();
     let mut seconds = 0.0;
     let mut pred = vec![0.0; p.reference_y.len()];
     let mut var = vec![0.0; p.reference_y.len()];
@@ -233,6 +241,7 @@ pub fn run_one(
                 observed: n,
                 needed: p.initial,
             })?;
+        length_scales.push(model.hyperparameters().length_scales().to_vec());
         curve.push(Scored {
             n,
             positive: acc.positive.unwrap_or(f64::NAN),
@@ -253,6 +262,7 @@ pub fn run_one(
         sampler: s.name,
         seed,
         curve,
+        length_scales,
         seconds,
         moves,
         boundary_distance,
@@ -325,12 +335,16 @@ mod tests {
     use crate::sampling::normal_cdf;
     use crate::sampling::testfns::{SMALL_BUMP, TANH_FRONT};
 
+    fn by_name(name: &str) -> BenchSampler {
+        *SAMPLERS.iter().find(|s| s.name == name).unwrap()
+    }
+
     #[test]
     fn share_estimate_is_the_mean_wrong_sign_probability() {
         let p = BenchProblem::analytic(&TANH_FRONT, 10, 30).unwrap();
         let pts = share_points(&p.lower, &p.upper);
         assert_eq!(pts.len(), 2 * SHARE_POINTS_PER_DIM * 2);
-        let r = run_one(&p, SAMPLERS[2], 1, 5, &pts).unwrap();
+        let r = run_one(&p, by_name("u"), 1, 5, &pts).unwrap();
         for s in &r.curve {
             assert!((0.0..=0.5).contains(&s.share), "{s:?}");
         }
@@ -377,8 +391,8 @@ mod tests {
         let mut near = exact.clone();
         near.simulator = Simulator::Nearest;
         let pts = share_points(&exact.lower, &exact.upper);
-        let a = run_one(&exact, SAMPLERS[2], 2, 30, &pts).unwrap();
-        let b = run_one(&near, SAMPLERS[2], 2, 30, &pts).unwrap();
+        let a = run_one(&exact, by_name("u"), 2, 30, &pts).unwrap();
+        let b = run_one(&near, by_name("u"), 2, 30, &pts).unwrap();
         let (a, b) = (a.curve.last().unwrap(), b.curve.last().unwrap());
         assert!((a.negative - b.negative).abs() < 0.01, "{a:?} {b:?}");
         assert!((a.positive - b.positive).abs() < 0.01, "{a:?} {b:?}");
@@ -390,7 +404,7 @@ mod tests {
         // > 97 % of each class with 60 samples.
         let p = BenchProblem::analytic(&TANH_FRONT, 10, 60).unwrap();
         let pts = share_points(&p.lower, &p.upper);
-        for s in [SAMPLERS[2], SAMPLERS[4]] {
+        for s in [by_name("u"), by_name("straddle")] {
             let r = run_one(&p, s, 3, 50, &pts).unwrap();
             let last = r.curve.last().unwrap();
             assert!(
@@ -401,7 +415,9 @@ mod tests {
         }
         // The 1.9 % disc that no initial point hits: MiVor's exploration finds it.
         let p = BenchProblem::analytic(&SMALL_BUMP, 10, 60).unwrap();
-        let m = run_one(&p, SAMPLERS[0], 1, 50, &pts).unwrap();
-        assert!(m.curve.last().unwrap().positive > 0.5, "{m:?}");
+        for name in ["mivor", "mivor-guided"] {
+            let m = run_one(&p, by_name(name), 1, 50, &pts).unwrap();
+            assert!(m.curve.last().unwrap().positive > 0.5, "{name}: {m:?}");
+        }
     }
 }

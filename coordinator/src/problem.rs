@@ -142,7 +142,9 @@ fn setting(name: &'static str, reason: impl Into<String>) -> ProblemError {
     }
 }
 
-/// A preset: P0–P5 of SPEC §1 with the paper's sampler, budget and initial design.
+/// A preset: P0–P5 of SPEC §1 with the paper's budget and initial design; the sampler is the
+/// paper's for P0 (EIGF) and the default classification sampler (guided MiVor) for P1–P5
+/// (`coordinator paper` runs the paper's MiVor beside it).
 pub fn preset(name: &str) -> Result<Problem, ProblemError> {
     use ParamName::*;
     let p = |omega, k1, k2, mu_k| {
@@ -171,7 +173,7 @@ pub fn preset(name: &str) -> Result<Problem, ProblemError> {
                 Qoi::Lle,
                 vec![(Omega, 0.2, 1.0)],
                 p(0.6, 1.0, 0.0, 0.15),
-                SamplerKind::MiVor,
+                SamplerKind::GuidedMiVor,
                 35,
                 5,
                 cls(99.11, 99.23),
@@ -180,7 +182,7 @@ pub fn preset(name: &str) -> Result<Problem, ProblemError> {
                 Qoi::Lle,
                 vec![(K1, 0.5, 1.0), (K2, 0.0, 0.5)],
                 p(0.6, 0.75, 0.25, 0.15),
-                SamplerKind::MiVor,
+                SamplerKind::GuidedMiVor,
                 65,
                 10,
                 cls(98.93, 99.91),
@@ -189,7 +191,7 @@ pub fn preset(name: &str) -> Result<Problem, ProblemError> {
                 Qoi::Lle,
                 vec![(K2, 0.0, 0.5), (MuK, 0.08, 0.18)],
                 p(0.6, 1.0, 0.25, 0.15),
-                SamplerKind::MiVor,
+                SamplerKind::GuidedMiVor,
                 105,
                 5,
                 cls(98.53, 99.19),
@@ -198,7 +200,7 @@ pub fn preset(name: &str) -> Result<Problem, ProblemError> {
                 Qoi::Lle,
                 vec![(K1, 0.5, 1.0), (K2, 0.0, 0.6)],
                 p(0.7, 0.75, 0.3, 0.15),
-                SamplerKind::MiVor,
+                SamplerKind::GuidedMiVor,
                 115,
                 5,
                 cls(97.12, 97.32),
@@ -207,7 +209,7 @@ pub fn preset(name: &str) -> Result<Problem, ProblemError> {
                 Qoi::Lle,
                 vec![(Omega, 0.6, 0.9), (K2, 0.0, 0.5), (MuK, 0.10, 0.15)],
                 p(0.75, 1.0, 0.25, 0.125),
-                SamplerKind::MiVor,
+                SamplerKind::GuidedMiVor,
                 125,
                 5,
                 cls(98.0, 98.0),
@@ -483,6 +485,7 @@ struct RawEvaluation {
 pub fn parse_sampler(s: &str) -> Result<SamplerKind, ProblemError> {
     Ok(match s.to_ascii_lowercase().as_str() {
         "mivor" => SamplerKind::MiVor,
+        "mivor-guided" => SamplerKind::GuidedMiVor,
         "u" => SamplerKind::U,
         "eff" => SamplerKind::Eff,
         "straddle" => SamplerKind::Straddle,
@@ -493,7 +496,10 @@ pub fn parse_sampler(s: &str) -> Result<SamplerKind, ProblemError> {
         _ => {
             return Err(setting(
                 "sampler",
-                format!("'{s}' is not one of mivor, u, eff, straddle, eigf, mepe, tplhd, random"),
+                format!(
+                    "'{s}' is not one of mivor-guided, mivor, u, eff, straddle, eigf, mepe, \
+                     tplhd, random"
+                ),
             ))
         }
     })
@@ -516,7 +522,7 @@ pub fn from_toml(text: &str) -> Result<Problem, ProblemError> {
                 base: RawParams::default(),
                 eval: default_eval(qoi),
                 sampler: match qoi {
-                    Qoi::Lle => SamplerKind::MiVor,
+                    Qoi::Lle => SamplerKind::GuidedMiVor,
                     Qoi::StickingTime => SamplerKind::Eigf,
                 },
                 budget: 50,

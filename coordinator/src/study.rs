@@ -208,6 +208,7 @@ pub fn problem_to_json(p: &Problem) -> Value {
 pub fn sampler_name(k: SamplerKind) -> &'static str {
     match k {
         SamplerKind::MiVor => "mivor",
+        SamplerKind::GuidedMiVor => "mivor-guided",
         SamplerKind::U => "u",
         SamplerKind::Eff => "eff",
         SamplerKind::Straddle => "straddle",

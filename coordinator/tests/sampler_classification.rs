@@ -1,4 +1,4 @@
-//! Acceptance (issue 5, classification): MiVor at a budget of 65 samples (10 initial TPLHD
+//! Acceptance (issue 5, classification; the guided MiVor of issue 12 too): MiVor at a budget of 65 samples (10 initial TPLHD
 //! points) on two 2-D level-set problems, mean `a_p(y ≥ 0)` and `a_p(y < 0)` over 10 seeds
 //! ≥ 98 %, better than one-shot TPLHD of 65 points; and the batch check: 4 points per
 //! proposal within 1 percentage point of the sequential accuracies.
@@ -83,12 +83,25 @@ fn check(f: &TestFunction) {
     let seq = mean_accuracy(f, SamplerKind::MiVor, Workers::Synchronous(1), false);
     let batch = mean_accuracy(f, SamplerKind::MiVor, Workers::Synchronous(4), false);
     let asy = mean_accuracy(f, SamplerKind::MiVor, Workers::Asynchronous(4), false);
+    let guided = mean_accuracy(f, SamplerKind::GuidedMiVor, Workers::Synchronous(1), false);
+    let guided4 = mean_accuracy(f, SamplerKind::GuidedMiVor, Workers::Synchronous(4), false);
     println!(
         "{}: a_p(>=0) / a_p(<0) %: TPLHD-65 {:.2} / {:.2}; MiVor (SPEC crowding) k=1 \
          {:.2} / {:.2}; MiVor (authors' crowding) k=1 {:.2} / {:.2}; k=4 sync {:.2} / {:.2}; \
          4 async workers {:.2} / {:.2}",
         f.name, tplhd.0, tplhd.1, spec.0, spec.1, seq.0, seq.1, batch.0, batch.1, asy.0, asy.1
     );
+    println!(
+        "{}: guided MiVor k=1 {:.2} / {:.2}; k=4 sync {:.2} / {:.2}",
+        f.name, guided.0, guided.1, guided4.0, guided4.1
+    );
+    for (label, g) in [("k=1", guided), ("k=4", guided4)] {
+        assert!(g.0 >= 98.0 && g.1 >= 98.0, "guided MiVor {label} {g:?}");
+        assert!(
+            g.0 > tplhd.0 && g.1 >= tplhd.1,
+            "guided MiVor {label} {g:?} vs TPLHD {tplhd:?}"
+        );
+    }
     assert!(seq.0 >= 98.0 && seq.1 >= 98.0, "MiVor {seq:?}");
     assert!(
         seq.0 > tplhd.0 && seq.1 >= tplhd.1,

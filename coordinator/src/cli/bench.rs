@@ -31,11 +31,12 @@ pub struct BenchArgs {
         default_value = "P1,P2,P3,P4,P5,small-bump,two-bumps,tanh-front"
     )]
     problems: Vec<String>,
-    /// Samplers: mivor (authors' crowding, the default), mivor-spec, u, eff, straddle, lhs.
+    /// Samplers: mivor-guided (the default classification sampler), mivor (the paper's,
+    /// authors' crowding), mivor-spec (literal crowding), u, eff, straddle, lhs.
     #[arg(
         long,
         value_delimiter = ',',
-        default_value = "mivor,mivor-spec,u,eff,straddle,lhs"
+        default_value = "mivor-guided,mivor,mivor-spec,u,eff,straddle,lhs"
     )]
     samplers: Vec<String>,
     /// Seeds 1..=N of every sampler (identical initial designs across samplers).
@@ -258,10 +259,39 @@ fn summarise(
     }
     let _ = writeln!(
         s,
+        "Kriging length scales (normalised coordinates) through the study: the geometric mean \
+         over the inputs, median over seeds, at the first scored count, half-way and at the \
+         budget.\n"
+    );
+    header(&mut s, "sampler", problems, false);
+    for b in samplers {
+        let _ = write!(s, "| {} |", b.name);
+        for p in problems {
+            let runs = runs_of(all, &p.name, b.name);
+            let at = |frac: f64| -> f64 {
+                let mut v: Vec<f64> = runs
+                    .iter()
+                    .filter(|r| !r.length_scales.is_empty())
+                    .map(|r| {
+                        let k = ((r.length_scales.len() - 1) as f64 * frac).round() as usize;
+                        let l = &r.length_scales[k];
+                        (l.iter().map(|x| x.ln()).sum::<f64>() / l.len() as f64).exp()
+                    })
+                    .collect();
+                v.sort_by(f64::total_cmp);
+                v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+            };
+            let _ = write!(s, " {:.3} → {:.3} → {:.3} |", at(0.0), at(0.5), at(1.0));
+        }
+        s.push('\n');
+    }
+    s.push('\n');
+    let _ = writeln!(
+        s,
         "Where the adaptive samples go: median distance (normalised) of the samples after the \
          initial design to the reference class boundary, mean over seeds; for MiVor also the \
          shares of its steps that explored (MIPT), exploited toward the other class, took the \
-         cell's variance point, or were crowded.\n"
+         cell's variance point, were crowded, or (guided MiVor) took a global contour step.\n"
     );
     header(&mut s, "sampler", problems, false);
     for b in samplers {
@@ -273,12 +303,13 @@ fn summarise(
             let tot = runs
                 .iter()
                 .filter_map(|r| r.moves)
-                .fold([0usize; 4], |a, m| {
+                .fold([0usize; 5], |a, m| {
                     [
                         a[0] + m.explore,
                         a[1] + m.boundary,
                         a[2] + m.variance,
                         a[3] + m.crowded,
+                        a[4] + m.guided,
                     ]
                 });
             let n: usize = tot.iter().sum();
@@ -286,11 +317,13 @@ fn summarise(
                 let pc = |k: usize| 100.0 * tot[k] as f64 / n as f64;
                 let _ = write!(
                     s,
-                    " (explore {:.0} %, boundary {:.0} %, variance {:.0} %, crowded {:.0} %)",
+                    " (explore {:.0} %, boundary {:.0} %, variance {:.0} %, crowded {:.0} %, \
+                     guided {:.0} %)",
                     pc(0),
                     pc(1),
                     pc(2),
-                    pc(3)
+                    pc(3),
+                    pc(4)
                 );
             }
             s.push_str(" |");

@@ -53,10 +53,11 @@ pub enum Command {
     /// arguments skips the points already in the output.
     Grid(Box<GridArgs>),
     /// Run a study: initial TPLHD, then the adaptive sampler until the budget, evaluations
-    /// over the workers, everything journaled. With no arguments: problem P1 with MiVor.
+    /// over the workers, everything journaled. With no arguments: problem P1 with the guided
+    /// MiVor.
     Run(Box<RunStudyArgs>),
-    /// Benchmark the classification samplers (MiVor with both crowding rules, U, EFF,
-    /// straddle, one-shot LHS) on P1-P5 and analytic maps over many seeds, with the
+    /// Benchmark the classification samplers (guided MiVor, MiVor with both crowding rules,
+    /// U, EFF, straddle, one-shot LHS) on P1-P5 and analytic maps over many seeds, with the
     /// nearest reference point as the simulator; writes summary.md, runs.csv and curves.
     BenchClassify(Box<bench::BenchArgs>),
     /// Continue a killed or interrupted study from its journal.
@@ -138,8 +139,9 @@ pub struct RunStudyArgs {
     /// Problem preset (P0-P5) or a TOML problem file.
     #[arg(long, default_value = "P1")]
     problem: String,
-    /// Sampler: mivor, eigf, mepe, tplhd (one-shot) or random (one-shot) [default: the
-    /// problem's].
+    /// Sampler: mivor-guided (the default for LLE problems), mivor (the paper's), u, eff,
+    /// straddle (classification); eigf, mepe (regression); tplhd or random (one-shot)
+    /// [default: the problem's].
     #[arg(long)]
     sampler: Option<String>,
     /// Total evaluations [default: the problem's, e.g. 35 for P1].

@@ -124,7 +124,8 @@ pub(super) fn reproduce(a: PaperArgs) -> Result<(), CliError> {
         .map(|&p| match p {
             "table2" => 5 * a.repeats,
             "table3" => 0,
-            _ => 2 * a.repeats,
+            // MiVor with both crowding rules and the guided MiVor.
+            _ => 3 * a.repeats,
         })
         .sum::<usize>();
     let mut counter = Counter {
@@ -279,13 +280,26 @@ fn classification(
     let p0 = preset(name).map_err(usage)?;
     let reference = obtain_reference(&p0, "auto", p0.reference_size, cache, &a.run)?;
     let base = a.out.join("classification").join(name);
-    // MiVor with the crowding rule of the authors' code (the default, which produced the
-    // paper's figures) and with the literal rule of the method description.
-    for (crowding, suffix, label) in [
-        (Crowding::Authors, "", name.to_owned()),
-        (Crowding::Spec, "-spec", format!("{name}, literal crowding")),
+    // The paper's MiVor with the crowding rule of the authors' code (which produced the
+    // paper's figures) and with the literal rule of the method description; beside them the
+    // project's default classification sampler, the guided MiVor.
+    for (kind, crowding, suffix, label) in [
+        (SamplerKind::MiVor, Crowding::Authors, "", name.to_owned()),
+        (
+            SamplerKind::MiVor,
+            Crowding::Spec,
+            "-spec",
+            format!("{name}, literal crowding"),
+        ),
+        (
+            SamplerKind::GuidedMiVor,
+            Crowding::Authors,
+            "-guided",
+            format!("{name}, guided MiVor (default)"),
+        ),
     ] {
         let mut p = p0.clone();
+        p.sampler = kind;
         p.crowding = crowding;
         let t = Instant::now();
         let dir = a.out.join("classification").join(format!("{name}{suffix}"));

@@ -1,4 +1,5 @@
-//! The adaptive samplers EIGF, MEPE, MiVor and the contour rules (U, EFF, straddle) behind
+//! The adaptive samplers EIGF, MEPE, MiVor (plain and guided) and the contour rules (U, EFF,
+//! straddle) behind
 //! one ask/tell object: a TPLHD start,
 //! then one criterion step per proposed point, batched by the kriging believer.
 
@@ -7,7 +8,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::contour::{contour_search, ContourRule};
 use super::eigf::{NearestRule, NearestScorer};
-use super::mivor::{MiVor, MiVorStats};
+use super::mivor::{Guide, MiVor, MiVorStats};
 use super::voronoi::{corners, vertices};
 use super::{
     check_point, maximise, mepe_alpha, MepeSettings, Sampler, SamplerKind, SamplingError,
@@ -21,7 +22,7 @@ use crate::tplhd::tplhd;
 enum Rule {
     Eigf,
     Mepe { alpha: f64, settings: MepeSettings },
-    MiVor(MiVor),
+    MiVor { mivor: MiVor, guided: bool },
     Contour(ContourRule),
 }
 
@@ -52,7 +53,14 @@ impl AdaptiveSampler {
                 alpha: raw.mepe.initial_alpha,
                 settings: raw.mepe,
             },
-            SamplerKind::MiVor => Rule::MiVor(MiVor::new(raw.mivor)),
+            SamplerKind::MiVor => Rule::MiVor {
+                mivor: MiVor::new(raw.mivor),
+                guided: false,
+            },
+            SamplerKind::GuidedMiVor => Rule::MiVor {
+                mivor: MiVor::new(raw.mivor),
+                guided: true,
+            },
             SamplerKind::U => Rule::Contour(ContourRule::U),
             SamplerKind::Eff => Rule::Contour(ContourRule::Eff),
             SamplerKind::Straddle => Rule::Contour(ContourRule::Straddle),
@@ -86,10 +94,11 @@ impl AdaptiveSampler {
         }
     }
 
-    /// MiVor's current exploration rate and move counts (`None` for other samplers).
+    /// MiVor's (or the guided MiVor's) current exploration rate and move counts (`None` for
+    /// other samplers).
     pub fn mivor_state(&self) -> Option<(f64, MiVorStats)> {
         match &self.rule {
-            Rule::MiVor(m) => Some((m.exploration_rate(), m.stats)),
+            Rule::MiVor { mivor: m, .. } => Some((m.exploration_rate(), m.stats)),
             _ => None,
         }
     }
@@ -98,7 +107,7 @@ impl AdaptiveSampler {
         match self.rule {
             Rule::Eigf => Some(NearestRule::Eigf),
             Rule::Mepe { alpha, .. } => Some(NearestRule::Mepe { alpha }),
-            Rule::MiVor(_) | Rule::Contour(_) => None,
+            Rule::MiVor { .. } | Rule::Contour(_) => None,
         }
     }
 
@@ -107,7 +116,17 @@ impl AdaptiveSampler {
         let rule = match &mut self.rule {
             Rule::Eigf => NearestRule::Eigf,
             Rule::Mepe { alpha, .. } => NearestRule::Mepe { alpha: *alpha },
-            Rule::MiVor(m) => return Ok(m.pick(model, self.min_separation, &mut self.rng)?.0),
+            Rule::MiVor { mivor, guided } => {
+                let (search, min_sep) = (self.search, self.min_separation);
+                let mut contour = |rule, rng: &mut ChaCha8Rng| {
+                    Ok(contour_search(model, rule, &search, min_sep, rng)?.point)
+                };
+                let guide: Option<&mut Guide<'_, ChaCha8Rng>> = match guided {
+                    true => Some(&mut contour),
+                    false => None,
+                };
+                return Ok(mivor.pick(model, min_sep, &mut self.rng, guide)?.0);
+            }
             Rule::Contour(c) => {
                 let c = *c;
                 return Ok(contour_search(

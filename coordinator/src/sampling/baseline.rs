@@ -29,6 +29,7 @@ impl OneShotSampler {
             SamplerKind::Eigf
             | SamplerKind::Mepe
             | SamplerKind::MiVor
+            | SamplerKind::GuidedMiVor
             | SamplerKind::U
             | SamplerKind::Eff
             | SamplerKind::Straddle => return Err(SamplingError::WrongKind { kind: raw.kind }),

@@ -13,6 +13,10 @@ pub enum SamplerKind {
     Mepe,
     /// Monte Carlo Voronoi sampling of the boundary `y = 0` (Fuhg & Fau), classification.
     MiVor,
+    /// MiVor guided by the kriging posterior (straddle before the first class-1 sample, EFF
+    /// inside the chosen cell and in place of crowded points), the default classification
+    /// sampler.
+    GuidedMiVor,
     /// The U function of AK-MCS (Echard, Gayton & Lemaire 2011), classification.
     U,
     /// Expected feasibility function (Bichon et al. 2008), classification.
@@ -91,7 +95,11 @@ impl SamplerKind {
     pub fn classifies(self) -> bool {
         matches!(
             self,
-            SamplerKind::MiVor | SamplerKind::U | SamplerKind::Eff | SamplerKind::Straddle
+            SamplerKind::MiVor
+                | SamplerKind::GuidedMiVor
+                | SamplerKind::U
+                | SamplerKind::Eff
+                | SamplerKind::Straddle
         )
     }
 }
@@ -254,6 +262,7 @@ impl SamplerConfig {
             SamplerKind::Eigf
                 | SamplerKind::Mepe
                 | SamplerKind::MiVor
+                | SamplerKind::GuidedMiVor
                 | SamplerKind::U
                 | SamplerKind::Eff
                 | SamplerKind::Straddle
@@ -364,6 +373,7 @@ impl ValidSamplerConfig {
             SamplerKind::Eigf
             | SamplerKind::Mepe
             | SamplerKind::MiVor
+            | SamplerKind::GuidedMiVor
             | SamplerKind::U
             | SamplerKind::Eff
             | SamplerKind::Straddle => Box::new(AdaptiveSampler::new(self)?),

@@ -1,11 +1,25 @@
 //! MiVor (Fuhg & Fau, arXiv 1907.01490): Monte Carlo Voronoi sampling of the boundary between
 //! the classes `y ≥ 0` (class 1) and `y < 0` (class 2), with ε-greedy MIPT exploration and the
-//! crowding rule of SPEC §6.
+//! crowding rule of SPEC §6; and the **guided MiVor**, the project's default classification
+//! sampler, which keeps MiVor's allocation (the largest class-1 Voronoi cell, ε-greedy MIPT
+//! exploration) but lets the kriging posterior place the point where MiVor is blind:
+//! - while no class-1 sample exists, the straddle maximiser (Bryan et al. 2005) instead of
+//!   MIPT: it samples where the mean is near 0 with a large variance, which finds a thin
+//!   chaotic band a space-filling search misses (P2);
+//! - inside the chosen cell, the Monte Carlo point of largest expected feasibility (EFF,
+//!   Bichon et al. 2008) instead of the point nearest to the class-2 neighbour: the kriging's
+//!   estimate of the boundary rather than the Voronoi face;
+//! - a crowded point is replaced by the global EFF maximiser instead of MIPT.
+//!
+//! docs/classification-sampling.md gives the measurements behind each choice.
 
 use rand::Rng;
 
 use super::neighbours::{by_distance, dist2, CellGrid};
-use super::{mipt_point, random_lhs_unit, CrowdingFallback, MiVorSettings, SamplingError};
+use super::{
+    contour_criterion, mipt_point, random_lhs_unit, ContourRule, CrowdingFallback, MiVorSettings,
+    SamplingError,
+};
 use crate::kriging::{Kriging, PredictionBuffers};
 
 /// How a MiVor step chose its point.
@@ -20,6 +34,9 @@ pub enum MiVorMove {
     Variance,
     /// The exploitation point was crowded (or too close to a sample): MIPT instead.
     Crowded,
+    /// Guided MiVor only: a global contour step (straddle while no class-1 sample exists,
+    /// EFF in place of a crowded point).
+    Guided,
 }
 
 /// Counts of [`MiVorMove`]s since the sampler was built.
@@ -33,7 +50,14 @@ pub struct MiVorStats {
     pub variance: usize,
     /// [`MiVorMove::Crowded`] steps.
     pub crowded: usize,
+    /// [`MiVorMove::Guided`] steps.
+    pub guided: usize,
 }
+
+/// A guided MiVor's global contour step: the maximiser of the rule on the current model
+/// (normalised coordinates).
+pub(crate) type Guide<'a, R> =
+    dyn FnMut(ContourRule, &mut R) -> Result<Vec<f64>, SamplingError> + 'a;
 
 /// MiVor's state: the current exploration rate.
 #[derive(Debug, Clone)]
@@ -70,18 +94,27 @@ impl MiVor {
     }
 
     /// One MiVor step on `model` (whose values give the sample classes); the point is in
-    /// normalised coordinates.
+    /// normalised coordinates. With a `guide` the step is the guided MiVor's (module docs).
     pub(crate) fn pick<R: Rng + ?Sized>(
         &mut self,
         model: &Kriging,
         min_separation: f64,
         rng: &mut R,
+        mut guide: Option<&mut Guide<'_, R>>,
     ) -> Result<(Vec<f64>, MiVorMove), SamplingError> {
         let (d, m) = (model.dim(), model.n_points());
         let xs = model.normalised_samples();
         let ys = model.values();
         let r: f64 = rng.gen();
-        if !ys.iter().any(|&y| y >= 0.0) || r < self.eps {
+        let none_yet = !ys.iter().any(|&y| y >= 0.0);
+        if let (true, Some(g)) = (none_yet, guide.as_deref_mut()) {
+            if r < self.eps {
+                self.eps /= self.settings.decrease_factor;
+            }
+            self.stats.guided += 1;
+            return Ok((g(ContourRule::Straddle, rng)?, MiVorMove::Guided));
+        }
+        if none_yet || r < self.eps {
             self.eps /= self.settings.decrease_factor;
             self.stats.explore += 1;
             return Ok((self.mipt(model, rng), MiVorMove::Explore));
@@ -112,6 +145,12 @@ impl MiVor {
             .take(2 * d)
             .find(|&j| ys[j] < 0.0);
         let (point, mv) = match neighbour {
+            Some(_) if guide.is_some() => (
+                best_in_cell(model, &mc, &cell, |mean, var| {
+                    contour_criterion(ContourRule::Eff, mean, var)
+                })?,
+                MiVorMove::Boundary,
+            ),
             Some(j) => {
                 let xj = &xs[j * d..(j + 1) * d];
                 let best = cell
@@ -124,14 +163,21 @@ impl MiVor {
                     .unwrap_or(cell[0]);
                 (mc[best * d..(best + 1) * d].to_vec(), MiVorMove::Boundary)
             }
-            None => (max_variance(model, &mc, &cell)?, MiVorMove::Variance),
+            None => (
+                best_in_cell(model, &mc, &cell, |_, var| var)?,
+                MiVorMove::Variance,
+            ),
         };
         if self.crowded(xs, d, &point, min_separation) {
+            if let Some(g) = guide {
+                self.stats.guided += 1;
+                return Ok((g(ContourRule::Eff, rng)?, MiVorMove::Guided));
+            }
             self.stats.crowded += 1;
             if let CrowdingFallback::CellVariance { probability } = self.settings.crowding_fallback
             {
                 if rng.gen::<f64>() < probability {
-                    let p = max_variance(model, &mc, &cell)?;
+                    let p = best_in_cell(model, &mc, &cell, |_, var| var)?;
                     if !self.crowded(xs, d, &p, min_separation) {
                         return Ok((p, MiVorMove::Crowded));
                     }
@@ -169,8 +215,13 @@ impl MiVor {
 }
 
 /// The Monte Carlo point of `cell` (indices into the row-major normalised `mc`) with the
-/// largest kriging variance.
-fn max_variance(model: &Kriging, mc: &[f64], cell: &[usize]) -> Result<Vec<f64>, SamplingError> {
+/// largest `score(mean, variance)` of the kriging there (the first on ties).
+fn best_in_cell(
+    model: &Kriging,
+    mc: &[f64],
+    cell: &[usize],
+    score: impl Fn(f64, f64) -> f64,
+) -> Result<Vec<f64>, SamplingError> {
     let d = model.dim();
     let dom = model.domain();
     let flat: Vec<f64> = cell
@@ -179,8 +230,9 @@ fn max_variance(model: &Kriging, mc: &[f64], cell: &[usize]) -> Result<Vec<f64>,
         .collect();
     let (mut mean, mut var) = (vec![0.0; cell.len()], vec![0.0; cell.len()]);
     model.predict_batch(&flat, &mut mean, &mut var, &mut PredictionBuffers::new())?;
+    let s: Vec<f64> = mean.iter().zip(&var).map(|(&m, &v)| score(m, v)).collect();
     let best = (0..cell.len())
-        .max_by(|&a, &b| var[a].total_cmp(&var[b]).then(b.cmp(&a)))
+        .max_by(|&a, &b| s[a].total_cmp(&s[b]).then(b.cmp(&a)))
         .unwrap_or(0);
     let j = cell[best];
     Ok(mc[j * d..(j + 1) * d].to_vec())
@@ -212,7 +264,7 @@ mod tests {
             ..MiVorSettings::default()
         });
         let mut rng = ChaCha8Rng::seed_from_u64(2);
-        let (p, how) = mv.pick(&model, 1e-3, &mut rng).unwrap();
+        let (p, how) = mv.pick(&model, 1e-3, &mut rng, None).unwrap();
         assert!(
             matches!(how, MiVorMove::Boundary | MiVorMove::Crowded),
             "{how:?}"
@@ -222,8 +274,61 @@ mod tests {
             exploration_rate: 1.0,
             ..MiVorSettings::default()
         });
-        let (_, how) = always.pick(&model, 1e-3, &mut rng).unwrap();
+        let (_, how) = always.pick(&model, 1e-3, &mut rng, None).unwrap();
         assert_eq!(how, MiVorMove::Explore);
         approx::assert_relative_eq!(always.exploration_rate(), 1.0 / 1.1);
+    }
+
+    /// The guided MiVor calls its guide with straddle while no class-1 sample exists and with
+    /// EFF for a crowded point; its in-cell point maximises EFF over the cell's Monte Carlo
+    /// points, where the kriging mean is near 0 (the disc's rim), not at the Voronoi face.
+    #[test]
+    fn guided_steps_use_the_posterior() {
+        let calls = std::cell::RefCell::new(Vec::new());
+        let mut guide = |rule: ContourRule, _: &mut ChaCha8Rng| {
+            calls.borrow_mut().push(rule);
+            Ok(vec![0.5, 0.5])
+        };
+        // No class-1 sample: every value negative.
+        let dom = Domain::unit(2).unwrap();
+        let design = crate::tplhd::tplhd(12, &[0.0, 0.0], &[1.0, 1.0]).unwrap();
+        let x: Vec<f64> = design.iter().flatten().copied().collect();
+        let y: Vec<f64> = design.iter().map(|p| -1.0 - p[0]).collect();
+        let h = Hyperparameters::new(vec![0.3, 0.3]).unwrap();
+        let negative =
+            Kriging::with_hyperparameters(&dom, &x, &y, Kernel::Matern32, &h, Nugget::default())
+                .unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let mut mv = MiVor::new(MiVorSettings::default());
+        let (p, how) = mv
+            .pick(&negative, 1e-3, &mut rng, Some(&mut guide))
+            .unwrap();
+        assert_eq!((p, how), (vec![0.5, 0.5], MiVorMove::Guided));
+        assert_eq!(*calls.borrow(), [ContourRule::Straddle]);
+        assert_eq!(mv.stats.guided, 1);
+        assert_eq!(mv.stats.explore, 0);
+        // Both classes, no exploration: boundary steps land near the rim |x - c| = 0.15
+        // (EFF's peak where the mean crosses 0), or the guide takes a crowded step with EFF.
+        let model = disc_model();
+        let mut mv = MiVor::new(MiVorSettings {
+            exploration_rate: 0.0,
+            ..MiVorSettings::default()
+        });
+        calls.borrow_mut().clear();
+        for _ in 0..10 {
+            let (p, how) = mv.pick(&model, 1e-3, &mut rng, Some(&mut guide)).unwrap();
+            match how {
+                MiVorMove::Boundary => {
+                    let r = ((p[0] - 0.5).powi(2) + (p[1] - 0.45).powi(2)).sqrt();
+                    assert!((r - 0.15).abs() < 0.08, "{p:?} r = {r}");
+                }
+                MiVorMove::Guided => {
+                    assert_eq!(calls.borrow().last(), Some(&ContourRule::Eff))
+                }
+                other => panic!("unexpected move {other:?}"),
+            }
+        }
+        assert!(mv.stats.boundary > 0, "{:?}", mv.stats);
+        assert_eq!(mv.stats.explore + mv.stats.crowded + mv.stats.variance, 0);
     }
 }
