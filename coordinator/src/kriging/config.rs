@@ -91,6 +91,25 @@ pub enum Nugget {
     },
     /// A fixed `τ²` (used to compare with brute force, or by callers that pin it).
     Fixed(f64),
+    /// Regression kriging: `τ²` (the noise variance relative to the process variance) is a
+    /// hyperparameter, fitted with the length scales in `[min, max]` (log scale). The fitted
+    /// model holds it as [`Nugget::Fixed`]; it predicts the smoothed mean and its variance.
+    Estimated {
+        /// Smallest `τ²`.
+        min: f64,
+        /// Largest `τ²`.
+        max: f64,
+    },
+}
+
+impl Nugget {
+    /// The estimated nugget with the project's bounds `[1e-8, 1]`.
+    pub fn estimated() -> Self {
+        Nugget::Estimated {
+            min: 1e-8,
+            max: 1.0,
+        }
+    }
 }
 
 impl Default for Nugget {
@@ -192,6 +211,12 @@ pub(crate) fn validate_nugget(nugget: Nugget) -> Result<(), KrigingError> {
             parameter: ConfigParameter::FixedNugget,
             value: t,
         }),
+        Nugget::Estimated { min, max } if !(min > 0.0 && max >= min && max.is_finite()) => {
+            Err(KrigingError::InvalidConfig {
+                parameter: ConfigParameter::FixedNugget,
+                value: if min > 0.0 { max } else { min },
+            })
+        }
         _ => Ok(()),
     }
 }

@@ -264,12 +264,43 @@ fn local_search(
     (f, x, iters)
 }
 
-fn log_bounds(xn: &[f64], d: usize) -> Result<(Vec<f64>, Vec<f64>), KrigingError> {
+/// Bounds of the optimiser's coordinates: log length-scales, then `ln τ²` for an estimated
+/// nugget.
+fn log_bounds(xn: &[f64], d: usize, nugget: Nugget) -> Result<(Vec<f64>, Vec<f64>), KrigingError> {
     let (lo, hi) = length_scale_bounds(xn, d)?;
-    Ok((
+    let (mut lo, mut hi): (Vec<f64>, Vec<f64>) = (
         lo.iter().map(|v| v.ln()).collect(),
         hi.iter().map(|v| v.ln()).collect(),
-    ))
+    );
+    if let Nugget::Estimated { min, max } = nugget {
+        lo.push(min.ln());
+        hi.push(max.ln());
+    }
+    Ok((lo, hi))
+}
+
+/// The optimiser's start from a model: log length-scales, then `ln τ²` for an estimated
+/// nugget (the model's, or the middle of the bounds if it has none).
+fn start_of(h: &Hyperparameters, tau2: f64, nugget: Nugget) -> Vec<f64> {
+    let mut t = h.log_length_scales();
+    if let Nugget::Estimated { min, max } = nugget {
+        let mid = 0.5 * (min.ln() + max.ln());
+        t.push(if tau2 > 0.0 {
+            tau2.ln().clamp(min.ln(), max.ln())
+        } else {
+            mid
+        });
+    }
+    t
+}
+
+/// The hyperparameters and the model's nugget policy at the optimiser's coordinates `x`.
+fn from_coordinates(x: &[f64], d: usize, nugget: Nugget) -> (Hyperparameters, Nugget) {
+    let hyper = Hyperparameters::from_log(&x[..d]);
+    match (nugget, x.get(d)) {
+        (Nugget::Estimated { .. }, Some(t)) => (hyper, Nugget::Fixed(t.exp())),
+        _ => (hyper, nugget),
+    }
 }
 
 fn report(
@@ -292,19 +323,19 @@ fn fit_normalised(
     xn: Vec<f64>,
     y: Vec<f64>,
     config: &ValidKrigingConfig,
-    warm: Option<&Hyperparameters>,
+    warm: Option<(&Hyperparameters, f64)>,
 ) -> Result<(Kriging, FitReport), KrigingError> {
     let cfg = config.get();
     let d = domain.dim();
-    let (lo, hi) = log_bounds(&xn, d)?;
+    let (lo, hi) = log_bounds(&xn, d, cfg.nugget)?;
     let mut obj = Objective {
         ws: Workspace::new(&xn, &y, d),
         kernel: cfg.kernel,
         nugget: cfg.nugget,
     };
     let warm_theta = match warm {
-        Some(h) if h.length_scales().len() == d => Some(h.log_length_scales()),
-        Some(h) => {
+        Some((h, tau2)) if h.length_scales().len() == d => Some(start_of(h, tau2, cfg.nugget)),
+        Some((h, _)) => {
             return Err(KrigingError::DimensionMismatch {
                 expected: d,
                 got: h.length_scales().len(),
@@ -358,8 +389,8 @@ fn fit_normalised(
             best = (f, x);
         }
     }
-    let hyper = Hyperparameters::from_log(&best.1);
-    let model = Kriging::from_normalised(domain.clone(), xn, y, cfg.kernel, hyper, cfg.nugget)?;
+    let (hyper, nugget) = from_coordinates(&best.1, d, cfg.nugget);
+    let model = Kriging::from_normalised(domain.clone(), xn, y, cfg.kernel, hyper, nugget)?;
     let lik = model.likelihood();
     Ok((model, report(&obj, lik, swarm_best, iters)))
 }
@@ -376,7 +407,7 @@ impl Kriging {
         warm: Option<&Hyperparameters>,
     ) -> Result<(Kriging, FitReport), KrigingError> {
         let xn = normalised_samples(domain, x, y)?;
-        fit_normalised(domain, xn, y.to_vec(), config, warm)
+        fit_normalised(domain, xn, y.to_vec(), config, warm.map(|h| (h, 0.0)))
     }
 
     /// Applies a [`RefitAction`] to the current samples: a full warm-started fit, a local
@@ -391,27 +422,31 @@ impl Kriging {
         let (xn, y) = (self.normalised_samples().to_vec(), self.values().to_vec());
         let (model, rep) = match action {
             RefitAction::Keep => return Ok(None),
-            RefitAction::Full => {
-                fit_normalised(self.domain(), xn, y, config, Some(self.hyperparameters()))?
-            }
+            RefitAction::Full => fit_normalised(
+                self.domain(),
+                xn,
+                y,
+                config,
+                Some((self.hyperparameters(), self.nugget())),
+            )?,
             RefitAction::Local => {
                 let d = self.dim();
-                let (lo, hi) = log_bounds(&xn, d)?;
+                let (lo, hi) = log_bounds(&xn, d, cfg.nugget)?;
                 let mut obj = Objective {
                     ws: Workspace::new(&xn, &y, d),
                     kernel: cfg.kernel,
                     nugget: cfg.nugget,
                 };
-                let theta = self.hyperparameters().log_length_scales();
+                let theta = start_of(self.hyperparameters(), self.nugget(), cfg.nugget);
                 let (_, x, it) = local_search(&mut obj, &theta, &lo, &hi, cfg.local_max_iterations);
-                let hyper = Hyperparameters::from_log(&x);
+                let (hyper, nugget) = from_coordinates(&x, d, cfg.nugget);
                 let model = Kriging::from_normalised(
                     self.domain().clone(),
                     xn,
                     y,
                     cfg.kernel,
                     hyper,
-                    cfg.nugget,
+                    nugget,
                 )?;
                 let lik = model.likelihood();
                 let rep = report(&obj, lik, f64::INFINITY, it);
@@ -471,6 +506,63 @@ mod tests {
         assert!(r1.likelihood.objective <= r1.swarm_objective);
         // Snapshot of the work done, so a change in the search shows up in review.
         assert!(r1.evaluations < 400, "evaluations {}", r1.evaluations);
+    }
+
+    /// Regression kriging recovers the noise: a smooth function plus independent noise of
+    /// standard deviation 0.1, 80 points. The fitted nugget times the process variance is
+    /// the noise variance 0.01 within a factor 2 (the estimate of a variance from 80 residuals
+    /// with 4 hyperparameters fitted has a relative spread of about √(2/76) ≈ 16 %), and the
+    /// smoothed mean is closer to the noise-free function than the interpolating model.
+    #[test]
+    fn estimated_nugget_recovers_the_noise_variance() {
+        use rand::Rng;
+        let dom = Domain::unit(2).unwrap();
+        let design = crate::tplhd::tplhd(80, &[0.0, 0.0], &[1.0, 1.0]).unwrap();
+        let f = |p: &[f64]| (3.0 * p[0]).sin() + p[1] * p[1];
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        // Box–Muller normal noise.
+        let mut noise = || {
+            let (u1, u2): (f64, f64) = (rng.gen::<f64>().max(1e-300), rng.gen());
+            (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+        };
+        let x: Vec<f64> = design.iter().flatten().copied().collect();
+        let y: Vec<f64> = design.iter().map(|p| f(p) + 0.1 * noise()).collect();
+        let est = KrigingConfig {
+            nugget: Nugget::estimated(),
+            ..KrigingConfig::default()
+        }
+        .validate()
+        .unwrap();
+        let (m, _) = Kriging::fit(&dom, &x, &y, &est, None).unwrap();
+        let noise_var = m.nugget() * m.process_variance();
+        assert!(
+            (0.005..0.02).contains(&noise_var),
+            "noise variance {noise_var}"
+        );
+        let (pure, _) = Kriging::fit(
+            &dom,
+            &x,
+            &y,
+            &KrigingConfig::default().validate().unwrap(),
+            None,
+        )
+        .unwrap();
+        let test = crate::tplhd::tplhd(400, &[0.0, 0.0], &[1.0, 1.0]).unwrap();
+        let rmse = |k: &Kriging| {
+            (test
+                .iter()
+                .map(|p| (k.predict(p).unwrap().mean - f(p)).powi(2))
+                .sum::<f64>()
+                / test.len() as f64)
+                .sqrt()
+        };
+        let (r_est, r_pure) = (rmse(&m), rmse(&pure));
+        assert!(r_est < r_pure, "smoothed {r_est} vs interpolating {r_pure}");
+        // Refits keep the nugget a hyperparameter: a full refit after adding points.
+        let mut m = m;
+        m.add_point(&[0.5, 0.5], f(&[0.5, 0.5])).unwrap();
+        m.refit(RefitAction::Full, &est).unwrap();
+        assert!(m.nugget() > 1e-6, "{}", m.nugget());
     }
 
     #[test]

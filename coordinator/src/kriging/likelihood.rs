@@ -89,7 +89,8 @@ impl Workspace {
         }
     }
 
-    /// Evaluates the objective at log length-scales `theta`; with `grad`, also its gradient.
+    /// Evaluates the objective at log length-scales `theta` (followed by `ln τ²` when the
+    /// nugget is [`Nugget::Estimated`]); with `grad`, also its gradient.
     pub(crate) fn evaluate(
         &mut self,
         kernel: Kernel,
@@ -99,6 +100,12 @@ impl Workspace {
     ) -> Result<LikelihoodValue, KrigingError> {
         let (n, d) = (self.n, self.d);
         self.evaluations += 1;
+        let (theta, nugget) = match nugget {
+            Nugget::Estimated { .. } if theta.len() == d + 1 => {
+                (&theta[..d], Nugget::Fixed(theta[d].exp()))
+            }
+            _ => (theta, nugget),
+        };
         let ls: Vec<f64> = theta.iter().map(|t| t.exp()).collect();
         kernel.inverse_scales(&ls, &mut self.q);
         fill_correlation(&self.x, n, d, kernel, &self.q, &mut self.r);
@@ -118,7 +125,11 @@ impl Workspace {
         let objective = n as f64 * sigma2.max(f64::MIN_POSITIVE).ln() + log_det(&self.l, n, n);
         if let Some(g) = grad {
             self.gradients += 1;
-            self.gradient(kernel, sigma2, g);
+            let trace_w = self.gradient(kernel, sigma2, &mut g[..d]);
+            if let Some(gn) = g.get_mut(d) {
+                // ∂f/∂ln τ² = τ² tr(R̃⁻¹ − ααᵀ/σ̂²).
+                *gn = tau2 * trace_w;
+            }
         }
         Ok(LikelihoodValue {
             objective,
@@ -130,8 +141,9 @@ impl Workspace {
     }
 
     /// `∂f/∂θ_k = Σ_ij (R̃⁻¹ − ααᵀ/σ̂²)_ij ∂R̃_ij/∂θ_k` (μ̂ and σ̂² drop out by optimality),
-    /// with `∂R̃ = ∂R + (∂τ²) I` when the nugget rule fired.
-    fn gradient(&mut self, kernel: Kernel, sigma2: f64, g: &mut [f64]) {
+    /// with `∂R̃ = ∂R + (∂τ²) I` when the nugget rule fired; returns
+    /// `tr(R̃⁻¹ − ααᵀ/σ̂²)`, the derivative with respect to a diagonal addition.
+    fn gradient(&mut self, kernel: Kernel, sigma2: f64, g: &mut [f64]) -> f64 {
         let (n, d) = (self.n, self.d);
         // α = R̃⁻¹(y − μ̂1) = L⁻ᵀ e.
         let mut alpha = self.e.clone();
@@ -179,6 +191,7 @@ impl Workspace {
                 g[k] += trace_w * (dmax[k] - c * dmin[k]) / (c - 1.0);
             }
         }
+        trace_w
     }
 }
 
@@ -268,6 +281,52 @@ mod tests {
             40,
         );
         assert!(tau > 0.0);
+    }
+
+    /// The gradient in `ln τ²` of the estimated nugget against central differences, and the
+    /// value against the objective with the same `τ²` fixed.
+    #[test]
+    fn estimated_nugget_gradient_matches_finite_differences() {
+        let (x, y) = data(30, 2);
+        let mut ws = Workspace::new(&x, &y, 2);
+        let est = Nugget::estimated();
+        for theta in [[-1.5, -0.7, -4.0], [-1.0, -2.0, -9.0], [-2.0, -1.0, -1.0]] {
+            let mut g = vec![0.0; 3];
+            let v = ws
+                .evaluate(Kernel::Matern32, &theta, est, Some(&mut g))
+                .unwrap();
+            let fixed = ws
+                .evaluate(
+                    Kernel::Matern32,
+                    &theta[..2],
+                    Nugget::Fixed(theta[2].exp()),
+                    None,
+                )
+                .unwrap();
+            assert_relative_eq!(v.objective, fixed.objective, max_relative = 1e-14);
+            assert_relative_eq!(v.nugget, theta[2].exp(), max_relative = 1e-14);
+            for k in 0..3 {
+                let h = 1e-4;
+                let mut tp = theta.to_vec();
+                tp[k] += h;
+                let fp = ws
+                    .evaluate(Kernel::Matern32, &tp, est, None)
+                    .unwrap()
+                    .objective;
+                tp[k] -= 2.0 * h;
+                let fm = ws
+                    .evaluate(Kernel::Matern32, &tp, est, None)
+                    .unwrap()
+                    .objective;
+                let fd = (fp - fm) / (2.0 * h);
+                assert_relative_eq!(
+                    g[k],
+                    fd,
+                    epsilon = 1e-5 * (1.0 + fd.abs()),
+                    max_relative = 1e-5
+                );
+            }
+        }
     }
 
     #[test]

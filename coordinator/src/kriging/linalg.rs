@@ -393,7 +393,8 @@ impl Factorizer {
     ) -> Result<f64, KrigingError> {
         self.rule_active = None;
         let c = match nugget {
-            Nugget::Fixed(t) => {
+            // A fitted model holds an estimated nugget as `Fixed`; before the fit, its floor.
+            Nugget::Fixed(t) | Nugget::Estimated { min: t, .. } => {
                 Self::copy_lower(r, n, l, ld, t);
                 return cholesky(l, ld, n, &mut self.panel)
                     .map(|()| t)

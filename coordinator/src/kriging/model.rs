@@ -450,7 +450,7 @@ impl Kriging {
         // λ_max ≥ 1 for a correlation matrix and λ_min ≤ pivot², so pivot² < 1/c ⇒ cond > c.
         let refactor = match self.nugget_policy {
             Nugget::Rule { max_condition } => pivot2.is_nan() || pivot2 * max_condition <= 1.0,
-            Nugget::Fixed(_) => pivot2.is_nan() || pivot2 <= 0.0,
+            Nugget::Fixed(_) | Nugget::Estimated { .. } => pivot2.is_nan() || pivot2 <= 0.0,
         };
         self.x.extend_from_slice(&u);
         self.y.push(y);
