@@ -1,7 +1,8 @@
 //! Issue 13's measurement: the kriging variants on P0's Table 3 designs. For each one-shot
 //! TPLHD size, evaluates the design in-process (sticking time, the preset's settings), fits
-//! the interpolating model (maximum likelihood, the conditioning nugget rule) and the
-//! regression model (maximum likelihood with the nugget a hyperparameter), and scores both
+//! the interpolating model (the conditioning nugget rule) and the regression model (the
+//! nugget a hyperparameter), each by maximum likelihood and by leave-one-out
+//! cross-validation, and scores them
 //! on the shipped P0 reference set: MAE, RMSE, RMAE, R², the fitted nugget and fit time.
 //!
 //! `cargo run --release -p stickslip-coordinator --example kriging_variants [-- 20,50,100]`
@@ -9,7 +10,7 @@
 //! Also writes `samples-<n>.csv` (x…, y) to `$OUT` (default `target/kriging-variants`) so
 //! that `scripts/kriging_peers.py` can fit the library peers to the very same samples.
 
-use coordinator::kriging::{Domain, Kriging, KrigingConfig, Nugget};
+use coordinator::kriging::{Domain, FitObjective, Kriging, KrigingConfig, Nugget};
 use coordinator::metrics::regression_errors;
 use coordinator::problem::preset;
 use std::io::Write;
@@ -42,9 +43,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for (x, y) in reference.x.iter().zip(&reference.y) {
         writeln!(f, "{},{},{y}", x[0], x[1])?;
     }
+    use FitObjective::{LeaveOneOut, Likelihood};
     let variants = [
-        ("ML, interpolating", Nugget::default()),
-        ("ML + estimated nugget", Nugget::estimated()),
+        ("ML, interpolating", Likelihood, Nugget::default()),
+        ("ML + estimated nugget", Likelihood, Nugget::estimated()),
+        ("LOO-CV, interpolating", LeaveOneOut, Nugget::default()),
+        (
+            "LOO-CV + estimated nugget",
+            LeaveOneOut,
+            Nugget::estimated(),
+        ),
     ];
     println!("n    model                    MAE     RMSE    RMAE   R²      nugget    fit (s)");
     for &n in &sizes {
@@ -62,9 +70,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             writeln!(f, "{},{},{v}", x[0], x[1])?;
         }
         let flat = design.concat();
-        for (name, nugget) in variants {
+        for (name, objective, nugget) in variants {
             let cfg = KrigingConfig {
                 nugget,
+                objective,
                 ..KrigingConfig::default()
             }
             .validate()?;

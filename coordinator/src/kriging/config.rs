@@ -139,6 +139,18 @@ pub enum ConfigParameter {
     RefitPeriod,
 }
 
+/// What the hyperparameter search minimises.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FitObjective {
+    /// The concentrated likelihood `m ln σ̂² + ln det R` (SPEC §4).
+    #[default]
+    Likelihood,
+    /// The sum of squared exact leave-one-out errors `Σ ((Qy)_i / Q_ii)²` with
+    /// `Q = R⁻¹ − R⁻¹11ᵀR⁻¹ / 1ᵀR⁻¹1` (Dubrule 1983; Bachoc 2013 compares it with the
+    /// likelihood under misspecification).
+    LeaveOneOut,
+}
+
 /// Raw kriging settings, as parsed; [`KrigingConfig::validate`] checks them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct KrigingConfig {
@@ -146,6 +158,8 @@ pub struct KrigingConfig {
     pub kernel: Kernel,
     /// Diagonal regularisation.
     pub nugget: Nugget,
+    /// What the hyperparameter search minimises.
+    pub objective: FitObjective,
     /// Particles in the swarm (≥ 2).
     pub swarm_size: usize,
     /// Swarm iterations after initialisation (may be 0: initial sample only).
@@ -163,6 +177,7 @@ impl Default for KrigingConfig {
         Self {
             kernel: Kernel::Matern32,
             nugget: Nugget::default(),
+            objective: FitObjective::Likelihood,
             swarm_size: 10,
             swarm_iterations: 6,
             local_starts: 3,

@@ -8,7 +8,10 @@ use rand_chacha::ChaCha8Rng;
 
 use super::likelihood::{LikelihoodValue, Workspace};
 use super::model::{normalised_samples, Hyperparameters};
-use super::{Domain, Kernel, Kriging, KrigingError, Nugget, RefitAction, ValidKrigingConfig};
+use super::{
+    Domain, FitObjective, Kernel, Kriging, KrigingConfig, KrigingError, Nugget, RefitAction,
+    ValidKrigingConfig,
+};
 
 /// Outcome of a hyperparameter fit.
 #[derive(Debug, Clone, PartialEq)]
@@ -50,23 +53,42 @@ pub fn length_scale_bounds(x: &[f64], d: usize) -> Result<(Vec<f64>, Vec<f64>), 
     Ok((lo, hi))
 }
 
-/// The objective in log length-scales; failures (indefinite even with the nugget) are `+∞`.
+/// The objective in log length-scales (and `ln τ²`); failures (indefinite even with the
+/// nugget) are `+∞`.
 struct Objective {
     ws: Workspace,
     kernel: Kernel,
     nugget: Nugget,
+    which: FitObjective,
 }
 
 impl Objective {
+    fn new(xn: &[f64], y: &[f64], d: usize, cfg: &KrigingConfig) -> Self {
+        Self {
+            ws: Workspace::new(xn, y, d),
+            kernel: cfg.kernel,
+            nugget: cfg.nugget,
+            which: cfg.objective,
+        }
+    }
+
+    fn eval(&mut self, theta: &[f64], g: Option<&mut [f64]>) -> Result<f64, KrigingError> {
+        match self.which {
+            FitObjective::Likelihood => self
+                .ws
+                .evaluate(self.kernel, theta, self.nugget, g)
+                .map(|v| v.objective),
+            FitObjective::LeaveOneOut => self.ws.evaluate_loo(self.kernel, theta, self.nugget, g),
+        }
+    }
+
     fn value(&mut self, theta: &[f64]) -> f64 {
-        self.ws
-            .evaluate(self.kernel, theta, self.nugget, None)
-            .map_or(f64::INFINITY, |v| v.objective)
+        self.eval(theta, None).unwrap_or(f64::INFINITY)
     }
 
     fn value_grad(&mut self, theta: &[f64], g: &mut [f64]) -> f64 {
-        match self.ws.evaluate(self.kernel, theta, self.nugget, Some(g)) {
-            Ok(v) if g.iter().all(|x| x.is_finite()) => v.objective,
+        match self.eval(theta, Some(g)) {
+            Ok(v) if g.iter().all(|x| x.is_finite()) => v,
             _ => f64::INFINITY,
         }
     }
@@ -328,11 +350,7 @@ fn fit_normalised(
     let cfg = config.get();
     let d = domain.dim();
     let (lo, hi) = log_bounds(&xn, d, cfg.nugget)?;
-    let mut obj = Objective {
-        ws: Workspace::new(&xn, &y, d),
-        kernel: cfg.kernel,
-        nugget: cfg.nugget,
-    };
+    let mut obj = Objective::new(&xn, &y, d, cfg);
     let warm_theta = match warm {
         Some((h, tau2)) if h.length_scales().len() == d => Some(start_of(h, tau2, cfg.nugget)),
         Some((h, _)) => {
@@ -432,11 +450,7 @@ impl Kriging {
             RefitAction::Local => {
                 let d = self.dim();
                 let (lo, hi) = log_bounds(&xn, d, cfg.nugget)?;
-                let mut obj = Objective {
-                    ws: Workspace::new(&xn, &y, d),
-                    kernel: cfg.kernel,
-                    nugget: cfg.nugget,
-                };
+                let mut obj = Objective::new(&xn, &y, d, cfg);
                 let theta = start_of(self.hyperparameters(), self.nugget(), cfg.nugget);
                 let (_, x, it) = local_search(&mut obj, &theta, &lo, &hi, cfg.local_max_iterations);
                 let (hyper, nugget) = from_coordinates(&x, d, cfg.nugget);

@@ -195,6 +195,98 @@ impl Workspace {
     }
 }
 
+impl Workspace {
+    /// The leave-one-out objective `J = Σ (a_i / q_i)²`, `a = Qy`, `q = diag Q`, at `theta`
+    /// (log length-scales, then `ln τ²` for an estimated nugget); with `grad`, its gradient
+    /// `∂J = Σ_ij W_ij ∂R̃_ij`, `W = 2 Q diag(v) Q − (Qu aᵀ + a uᵀQ)`, `u_i = a_i / q_i²`,
+    /// `v_i = a_i² / q_i³` (from `∂Q = −Q ∂R̃ Q`).
+    pub(crate) fn evaluate_loo(
+        &mut self,
+        kernel: Kernel,
+        theta: &[f64],
+        nugget: Nugget,
+        grad: Option<&mut [f64]>,
+    ) -> Result<f64, KrigingError> {
+        let (n, d) = (self.n, self.d);
+        self.evaluations += 1;
+        let (theta, nugget) = match nugget {
+            Nugget::Estimated { .. } if theta.len() == d + 1 => {
+                (&theta[..d], Nugget::Fixed(theta[d].exp()))
+            }
+            _ => (theta, nugget),
+        };
+        let ls: Vec<f64> = theta.iter().map(|t| t.exp()).collect();
+        kernel.inverse_scales(&ls, &mut self.q);
+        fill_correlation(&self.x, n, d, kernel, &self.q, &mut self.r);
+        let tau2 = self
+            .fac
+            .factor_with_nugget(&self.r, n, &mut self.l, n, nugget)?;
+        let linv = lower_inverse(&self.l, n, n);
+        if self.rinv.shape() != (n, n) {
+            self.rinv = DMatrix::zeros(n, n);
+        }
+        self.rinv.gemm_tr(1.0, &linv, &linv, 0.0);
+        // Q = R̃⁻¹ − c cᵀ / s with c = R̃⁻¹1, s = 1ᵀR̃⁻¹1.
+        let c: Vec<f64> = (0..n).map(|i| self.rinv.column(i).sum()).collect();
+        let s: f64 = c.iter().sum();
+        let mut qm = self.rinv.clone();
+        for j in 0..n {
+            for i in 0..n {
+                qm[(i, j)] -= c[i] * c[j] / s;
+            }
+        }
+        let yv = nalgebra::DVector::from_column_slice(&self.y);
+        let a = &qm * &yv;
+        let mut value = 0.0;
+        for i in 0..n {
+            let e = a[i] / qm[(i, i)];
+            value += e * e;
+        }
+        if !value.is_finite() {
+            return Err(KrigingError::NotPositiveDefinite {
+                pivot: 0,
+                nugget: tau2,
+            });
+        }
+        let Some(g) = grad else {
+            return Ok(value);
+        };
+        self.gradients += 1;
+        let u = nalgebra::DVector::from_fn(n, |i, _| a[i] / qm[(i, i)].powi(2));
+        let qu = &qm * &u;
+        let mut qv = qm.clone();
+        for j in 0..n {
+            let v = a[j] * a[j] / qm[(j, j)].powi(3);
+            for i in 0..n {
+                qv[(i, j)] *= v;
+            }
+        }
+        // W = 2 Q diag(v) Q − (Qu aᵀ + a (Qu)ᵀ).
+        let w = 2.0 * &qv * &qm;
+        g.iter_mut().for_each(|v| *v = 0.0);
+        let mut trace_w = 0.0;
+        for j in 0..n {
+            trace_w += w[(j, j)] - 2.0 * qu[j] * a[j];
+            let xj = &self.x[j * d..(j + 1) * d];
+            for i in j + 1..n {
+                let rij = self.r[j * n + i];
+                if rij == 0.0 {
+                    continue;
+                }
+                let wij = w[(i, j)] + w[(j, i)] - 2.0 * (qu[i] * a[j] + a[i] * qu[j]);
+                let xi = &self.x[i * d..(i + 1) * d];
+                for k in 0..d {
+                    g[k] += wij * rij * kernel.dlog((xi[k] - xj[k]).abs() * self.q[k]);
+                }
+            }
+        }
+        if let Some(gn) = g.get_mut(d) {
+            *gn = tau2 * trace_w;
+        }
+        Ok(value)
+    }
+}
+
 /// The concentrated likelihood of samples `x` (row-major, in the box `domain`) and values
 /// `y` at the given length-scales (in normalised units), for checks and benchmarks.
 pub fn concentrated_objective(
@@ -323,6 +415,59 @@ mod tests {
                     g[k],
                     fd,
                     epsilon = 1e-5 * (1.0 + fd.abs()),
+                    max_relative = 1e-5
+                );
+            }
+        }
+    }
+
+    /// The leave-one-out objective against the model's exact LOO errors, and its gradient
+    /// (length scales and `ln τ²`) against central differences.
+    #[test]
+    fn loo_objective_and_gradient() {
+        let (x, y) = data(25, 2);
+        let mut ws = Workspace::new(&x, &y, 2);
+        let theta = [-1.5f64, -0.7];
+        let v = ws
+            .evaluate_loo(Kernel::Matern32, &theta, Nugget::default(), None)
+            .unwrap();
+        let dom = Domain::unit(2).unwrap();
+        let h =
+            crate::kriging::Hyperparameters::new(theta.iter().map(|t| t.exp()).collect()).unwrap();
+        let m = crate::kriging::Kriging::with_hyperparameters(
+            &dom,
+            &x,
+            &y,
+            Kernel::Matern32,
+            &h,
+            Nugget::default(),
+        )
+        .unwrap();
+        let direct: f64 = m.loo_errors().iter().map(|e| e * e).sum();
+        assert_relative_eq!(v, direct, max_relative = 1e-9);
+        for (theta, nugget) in [
+            (vec![-1.5, -0.7], Nugget::default()),
+            (vec![-2.0, -1.0, -5.0], Nugget::estimated()),
+        ] {
+            let mut g = vec![0.0; theta.len()];
+            ws.evaluate_loo(Kernel::Matern32, &theta, nugget, Some(&mut g))
+                .unwrap();
+            for k in 0..theta.len() {
+                let h = 1e-4;
+                let mut tp = theta.clone();
+                tp[k] += h;
+                let fp = ws
+                    .evaluate_loo(Kernel::Matern32, &tp, nugget, None)
+                    .unwrap();
+                tp[k] -= 2.0 * h;
+                let fm = ws
+                    .evaluate_loo(Kernel::Matern32, &tp, nugget, None)
+                    .unwrap();
+                let fd = (fp - fm) / (2.0 * h);
+                assert_relative_eq!(
+                    g[k],
+                    fd,
+                    epsilon = 1e-6 * (1.0 + fd.abs()),
                     max_relative = 1e-5
                 );
             }

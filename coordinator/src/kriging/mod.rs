@@ -20,7 +20,8 @@ mod linalg;
 mod model;
 
 pub use config::{
-    ConfigParameter, Domain, KrigingConfig, Nugget, RefitAction, RefitSchedule, ValidKrigingConfig,
+    ConfigParameter, Domain, FitObjective, KrigingConfig, Nugget, RefitAction, RefitSchedule,
+    ValidKrigingConfig,
 };
 pub use fit::{length_scale_bounds, FitReport};
 pub use kernel::Kernel;
