@@ -1,6 +1,7 @@
 //! Study problems: the presets P0–P5 of SPEC §1 and custom problems from TOML files, with
 //! the sampler, budget and evaluation settings of a study. Validated before anything starts.
 
+use crate::kriging::{FitObjective, Nugget};
 use crate::sampling::{SamplerKind, SearchSettings};
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -103,6 +104,11 @@ pub struct Problem {
     pub paper: Option<PaperFigures>,
     /// MiVor's crowding rule.
     pub crowding: Crowding,
+    /// The kriging model: `"rule"` (interpolating, the conditioning nugget of SPEC §4, the
+    /// default) or `"estimated"` (regression kriging, the nugget a hyperparameter).
+    pub nugget: KrigingNugget,
+    /// What the kriging hyperparameter search minimises (default: the likelihood).
+    pub fit_objective: FitObjective,
     /// How EIGF and MEPE maximise their criterion.
     pub search: SearchSettings,
     /// Classification only: end the study before the budget once both classes have been
@@ -253,6 +259,8 @@ pub fn preset(name: &str) -> Result<Problem, ProblemError> {
         mode: Mode::Sync,
         paper,
         crowding: Crowding::Authors,
+        nugget: KrigingNugget::Rule,
+        fit_objective: FitObjective::Likelihood,
         search: SearchSettings::default(),
         stop_at: None,
     };
@@ -463,6 +471,8 @@ struct RawStudy {
     mode: Option<String>,
     reference_size: Option<usize>,
     crowding: Option<String>,
+    nugget: Option<String>,
+    fit_objective: Option<String>,
     stop_at: Option<f64>,
 }
 
@@ -534,6 +544,8 @@ pub fn from_toml(text: &str) -> Result<Problem, ProblemError> {
                 reference_size: 10000,
                 paper: None,
                 crowding: Crowding::Authors,
+                nugget: KrigingNugget::Rule,
+                fit_objective: FitObjective::Likelihood,
                 search: SearchSettings::default(),
                 stop_at: None,
             }
@@ -590,6 +602,12 @@ pub fn from_toml(text: &str) -> Result<Problem, ProblemError> {
         }
         if let Some(v) = s.crowding {
             p.crowding = parse_crowding(&v)?;
+        }
+        if let Some(v) = s.nugget {
+            p.nugget = parse_nugget(&v)?;
+        }
+        if let Some(v) = s.fit_objective {
+            p.fit_objective = parse_fit_objective(&v)?;
         }
         if s.stop_at.is_some() {
             p.stop_at = s.stop_at;
@@ -673,6 +691,63 @@ fn parse_qoi(s: &str) -> Result<Qoi, ProblemError> {
     }
 }
 
+/// The kriging nugget of a study (issue 13).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum KrigingNugget {
+    /// Interpolating kriging with the conditioning nugget rule (SPEC §4).
+    #[default]
+    Rule,
+    /// Regression kriging: the nugget fitted as a hyperparameter ([`Nugget::estimated`]).
+    Estimated,
+}
+
+impl KrigingNugget {
+    /// The kriging library's setting.
+    pub fn setting(self) -> Nugget {
+        match self {
+            KrigingNugget::Rule => Nugget::default(),
+            KrigingNugget::Estimated => Nugget::estimated(),
+        }
+    }
+
+    /// The name in problem files, journals and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            KrigingNugget::Rule => "rule",
+            KrigingNugget::Estimated => "estimated",
+        }
+    }
+}
+
+/// Parses a kriging nugget choice.
+pub fn parse_nugget(s: &str) -> Result<KrigingNugget, ProblemError> {
+    match s {
+        "rule" => Ok(KrigingNugget::Rule),
+        "estimated" => Ok(KrigingNugget::Estimated),
+        _ => Err(setting("nugget", format!("'{s}' is not rule or estimated"))),
+    }
+}
+
+/// Parses a kriging fit objective.
+pub fn parse_fit_objective(s: &str) -> Result<FitObjective, ProblemError> {
+    match s {
+        "likelihood" => Ok(FitObjective::Likelihood),
+        "loo" => Ok(FitObjective::LeaveOneOut),
+        _ => Err(setting(
+            "fit_objective",
+            format!("'{s}' is not likelihood or loo"),
+        )),
+    }
+}
+
+/// The name of a fit objective in problem files, journals and on the command line.
+pub fn fit_objective_name(o: FitObjective) -> &'static str {
+    match o {
+        FitObjective::Likelihood => "likelihood",
+        FitObjective::LeaveOneOut => "loo",
+    }
+}
+
 /// Parses a crowding rule.
 pub fn parse_crowding(s: &str) -> Result<Crowding, ProblemError> {
     match s {
@@ -739,7 +814,23 @@ mod tests {
             ..SearchSettings::default()
         };
         assert_eq!(q.search, want);
+        assert_eq!(q.nugget, KrigingNugget::Rule);
+        assert_eq!(q.fit_objective, FitObjective::Likelihood);
+        let k = from_toml(
+            "preset = \"P0\"\n[study]\nnugget = \"estimated\"\nfit_objective = \"loo\"\n",
+        )
+        .unwrap();
+        assert_eq!(k.nugget.setting(), Nugget::estimated());
+        assert_eq!(k.fit_objective, FitObjective::LeaveOneOut);
         let bad = [
+            (
+                "preset = \"P0\"\n[study]\nnugget = \"big\"\n",
+                "'big' is not rule or estimated",
+            ),
+            (
+                "preset = \"P0\"\n[study]\nfit_objective = \"cv\"\n",
+                "'cv' is not likelihood or loo",
+            ),
             (
                 "preset = \"P0\"\n[search]\nlocal_starts = 101\ncandidates_per_dim = 50\n",
                 "search.local_starts",

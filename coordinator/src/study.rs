@@ -187,6 +187,8 @@ pub fn problem_to_json(p: &Problem) -> Value {
         "mode": match p.mode { Mode::Sync => "sync", Mode::Async => "async" },
         "reference_size": p.reference_size,
         "crowding": match p.crowding { Crowding::Spec => "spec", Crowding::Authors => "authors" },
+        "nugget": p.nugget.name(),
+        "fit_objective": crate::problem::fit_objective_name(p.fit_objective),
         "stop_at": p.stop_at,
         "search": {
             "candidates_per_dim": p.search.candidates_per_dim,
@@ -304,6 +306,13 @@ pub fn problem_from_json(v: &Value) -> Result<Problem, String> {
         paper,
         crowding: crate::problem::parse_crowding(v["crowding"].as_str().unwrap_or("spec"))
             .map_err(|e| e.to_string())?,
+        // Journals before issue 13 have neither: the interpolating model by likelihood.
+        nugget: crate::problem::parse_nugget(v["nugget"].as_str().unwrap_or("rule"))
+            .map_err(|e| e.to_string())?,
+        fit_objective: crate::problem::parse_fit_objective(
+            v["fit_objective"].as_str().unwrap_or("likelihood"),
+        )
+        .map_err(|e| e.to_string())?,
         // Journals before the stopping rule have none.
         stop_at: v["stop_at"].as_f64(),
         // A journal without a search record gets the defaults.
@@ -354,6 +363,8 @@ fn build_sampler(p: &Problem) -> Result<Box<dyn Sampler>, SamplingError> {
         p.crowding,
     );
     c.search = p.search;
+    c.kriging.nugget = p.nugget.setting();
+    c.kriging.objective = p.fit_objective;
     c.validate()?.build()
 }
 

@@ -163,6 +163,14 @@ pub struct RunStudyArgs {
     /// literal rule of the method description).
     #[arg(long)]
     crowding: Option<String>,
+    /// Kriging nugget: rule (interpolating, the conditioning rule of SPEC §4; default) or
+    /// estimated (regression kriging: the noise ratio fitted with the length scales).
+    #[arg(long)]
+    nugget: Option<String>,
+    /// What the kriging hyperparameter search minimises: likelihood (default) or loo
+    /// (the exact leave-one-out errors).
+    #[arg(long)]
+    fit_objective: Option<String>,
     /// Lyapunov estimator over the problem's own (P1–P5: paper).
     #[command(flatten)]
     estimator: EstimatorArgs,
@@ -581,6 +589,12 @@ fn run_study(a: RunStudyArgs) -> Result<(), CliError> {
     }
     if let Some(c) = &a.crowding {
         p.crowding = crate::problem::parse_crowding(c).map_err(usage)?;
+    }
+    if let Some(c) = &a.nugget {
+        p.nugget = crate::problem::parse_nugget(c).map_err(usage)?;
+    }
+    if let Some(c) = &a.fit_objective {
+        p.fit_objective = crate::problem::parse_fit_objective(c).map_err(usage)?;
     }
     if let Some(v) = a.reference_size {
         p.reference_size = v;
