@@ -48,6 +48,20 @@ pub enum GridError {
         /// What differs.
         detail: String,
     },
+    /// Another process writes the same output.
+    #[error(transparent)]
+    Locked(#[from] crate::lock::LockError),
+    /// The existing output was made with other fixed parameters or evaluation settings.
+    #[error(
+        "{path} was computed with other settings: {detail}; rerun with the same settings, or \
+         choose another --out"
+    )]
+    Settings {
+        /// The output.
+        path: PathBuf,
+        /// The differences, `name: file's value → this run's value`.
+        detail: String,
+    },
     /// A point breaks a model rule.
     #[error("point {index}: {source}")]
     Params {
@@ -239,8 +253,73 @@ impl GridPlan {
     }
 }
 
+/// The record beside a grid's CSV (`<out>.settings.json`) of everything that determines its
+/// values besides the varying columns: the fixed parameters, the evaluation settings and
+/// the wire protocol's version. A rerun with anything different is refused.
+fn settings_record(plan: &GridPlan) -> serde_json::Value {
+    let raw = plan.points[0].to_raw();
+    let mut fixed = serde_json::Map::new();
+    for name in ParamName::ALL {
+        if plan.names.contains(&name) {
+            continue;
+        }
+        if let Some(v) = raw.get(name) {
+            fixed.insert(name.as_str().to_owned(), serde_json::json!(v));
+        }
+    }
+    serde_json::json!({
+        "protocol": protocol::PROTOCOL_VERSION,
+        "fixed": fixed,
+        "settings": serde_json::to_value(settings_to_wire(&plan.settings))
+            .unwrap_or(serde_json::Value::Null),
+    })
+}
+
+/// The differences between two settings records, `path: old → new`, leaves only.
+fn differences(old: &serde_json::Value, new: &serde_json::Value, at: &str, out: &mut Vec<String>) {
+    use serde_json::Value::Object;
+    match (old, new) {
+        (Object(a), Object(b)) => {
+            let mut keys: Vec<&String> = a.keys().chain(b.keys()).collect();
+            keys.sort();
+            keys.dedup();
+            for k in keys {
+                let null = serde_json::Value::Null;
+                let name = if at.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{at}.{k}")
+                };
+                differences(
+                    a.get(k).unwrap_or(&null),
+                    b.get(k).unwrap_or(&null),
+                    &name,
+                    out,
+                );
+            }
+        }
+        (a, b) if a != b => out.push(format!("{at}: {a} in the file, {b} now")),
+        _ => {}
+    }
+}
+
+/// The settings record's path beside a grid output.
+pub fn settings_path(out: &Path) -> PathBuf {
+    let mut s = out.as_os_str().to_owned();
+    s.push(".settings.json");
+    PathBuf::from(s)
+}
+
+/// The lock file's path beside a grid output.
+pub fn lock_path(out: &Path) -> PathBuf {
+    let mut s = out.as_os_str().to_owned();
+    s.push(".lock");
+    PathBuf::from(s)
+}
+
 /// The output CSV: created with its header, or reopened for a rerun.
 pub struct ResultsFile {
+    _lock: crate::lock::OutputLock,
     path: PathBuf,
     file: File,
     done: HashSet<u64>,
@@ -251,9 +330,43 @@ impl ResultsFile {
     /// Opens `path` for `plan`. An existing file must have the same header and the same
     /// point values; a torn last line (a crash mid-write) is cut off.
     pub fn open(path: &Path, plan: &GridPlan) -> Result<Self, GridError> {
+        let lock = crate::lock::OutputLock::acquire(path, &lock_path(path))?;
         let header = plan.header();
         let mut done = HashSet::new();
         let exists = path.exists();
+        let record = settings_record(plan);
+        let record_path = settings_path(path);
+        match std::fs::read_to_string(&record_path) {
+            // A record without its CSV (the CSV was removed) describes nothing: replaced.
+            Ok(text) if exists => {
+                let old: serde_json::Value =
+                    serde_json::from_str(&text).map_err(|e| GridError::Csv {
+                        path: record_path.clone(),
+                        line: e.line(),
+                        detail: format!("not a settings record: {e}"),
+                    })?;
+                let mut diff = Vec::new();
+                differences(&old, &record, "", &mut diff);
+                if !diff.is_empty() {
+                    return Err(GridError::Settings {
+                        path: path.into(),
+                        detail: diff.join("; "),
+                    });
+                }
+            }
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(io(&record_path)(e)),
+            _ => {
+                if exists {
+                    tracing::warn!(
+                        "{}: no settings record beside it (written before they were kept); \
+                         its fixed parameters and settings cannot be checked",
+                        path.display()
+                    );
+                }
+                let text = serde_json::to_string_pretty(&record).unwrap_or_default();
+                std::fs::write(&record_path, text + "\n").map_err(io(&record_path))?;
+            }
+        }
         let mut file = OpenOptions::new()
             .read(true)
             .append(true)
@@ -306,6 +419,7 @@ impl ResultsFile {
         }
         file.flush().map_err(io(path))?;
         Ok(Self {
+            _lock: lock,
             path: path.to_path_buf(),
             file,
             done,

@@ -8,6 +8,7 @@ pub mod dispatch;
 pub mod grid;
 pub mod journal;
 pub mod kriging;
+pub mod lock;
 pub mod metamodels;
 pub mod metrics;
 pub mod paper;

@@ -60,6 +60,14 @@ pub enum StudyError {
     /// A plot could not be written.
     #[error("plot: {0}")]
     Plot(#[from] crate::plot::PlotError),
+    /// Another process runs or resumes the same study.
+    #[error(transparent)]
+    Locked(#[from] crate::lock::LockError),
+}
+
+/// The exclusive lock on a study folder (`<dir>/lock`), held while a process writes it.
+fn lock_study(dir: &Path) -> Result<crate::lock::OutputLock, StudyError> {
+    Ok(crate::lock::OutputLock::acquire(dir, &dir.join("lock"))?)
 }
 
 /// Accuracy of the surrogate on the reference set.
@@ -387,6 +395,7 @@ struct Runner<'a> {
 /// Runs a new study of `p` in `run.dir` (which must not hold a journal yet).
 pub fn run(p: &Problem, run: &StudyRun) -> Result<StudyOutcome, StudyError> {
     std::fs::create_dir_all(&run.dir).map_err(|e| out_err(&run.dir, e))?;
+    let _lock = lock_study(&run.dir)?;
     let path = run.dir.join("journal.jsonl");
     let (mut journal, records) = Journal::open(&path)?;
     if !records.is_empty() {
@@ -419,6 +428,7 @@ pub fn resume(dir: &Path, mut run: StudyRun) -> Result<(Problem, StudyOutcome), 
             detail: "no journal".into(),
         });
     }
+    let _lock = lock_study(dir)?;
     let (journal, records) = Journal::open(&path)?;
     let bad = |detail: String| StudyError::Resume {
         path: path.clone(),

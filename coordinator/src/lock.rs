@@ -1,0 +1,132 @@
+//! Exclusive advisory locks on the outputs a process writes (a study folder, a grid CSV), so
+//! that a second writer is refused, naming the holder, instead of interleaving its rows with
+//! the first one's.
+//!
+//! The lock is an OS file lock (`flock`-style, [`std::fs::File::try_lock`]) on a small lock
+//! file that also records who holds it. The OS drops the lock when the holder exits, however
+//! it exits (a SIGKILL included), so a stale lock file never blocks a rerun; the file itself
+//! is left in place (removing it would let a third process lock a fresh file while a second
+//! still holds the old one).
+
+use std::fs::{File, OpenOptions, TryLockError};
+use std::io::{Read, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+
+/// Why an output could not be locked.
+#[derive(Debug, thiserror::Error)]
+pub enum LockError {
+    /// Another process holds the lock.
+    #[error(
+        "{output} is being written by another process ({holder}); wait for it to finish, \
+         stop it, or choose another output"
+    )]
+    Held {
+        /// The locked output.
+        output: PathBuf,
+        /// What the holder wrote into the lock file.
+        holder: String,
+    },
+    /// The lock file could not be opened or written.
+    #[error("lock file {path}: {source}")]
+    Io {
+        /// The lock file.
+        path: PathBuf,
+        /// OS error.
+        source: std::io::Error,
+    },
+}
+
+/// An exclusive lock, held until dropped.
+#[derive(Debug)]
+pub struct OutputLock {
+    _file: File,
+    path: PathBuf,
+}
+
+impl OutputLock {
+    /// Locks `output` through the lock file `lock_path`, recording this process (PID and
+    /// command line) in it; fails at once if another process holds it.
+    pub fn acquire(output: &Path, lock_path: &Path) -> Result<Self, LockError> {
+        let io = |source| LockError::Io {
+            path: lock_path.to_path_buf(),
+            source,
+        };
+        let mut file = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(lock_path)
+            .map_err(io)?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(TryLockError::WouldBlock) => {
+                let mut holder = String::new();
+                let _ = file.read_to_string(&mut holder);
+                let holder = holder.trim();
+                return Err(LockError::Held {
+                    output: output.to_path_buf(),
+                    holder: if holder.is_empty() {
+                        "a process that has not yet recorded itself".into()
+                    } else {
+                        holder.to_owned()
+                    },
+                });
+            }
+            Err(TryLockError::Error(e)) => return Err(io(e)),
+        }
+        let command: Vec<String> = std::env::args().collect();
+        file.set_len(0).map_err(io)?;
+        file.seek(SeekFrom::Start(0)).map_err(io)?;
+        writeln!(
+            file,
+            "pid {} on {}: {}",
+            std::process::id(),
+            hostname(),
+            command.join(" ")
+        )
+        .map_err(io)?;
+        file.flush().map_err(io)?;
+        Ok(Self {
+            _file: file,
+            path: lock_path.to_path_buf(),
+        })
+    }
+
+    /// The lock file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+fn hostname() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .map(|s| s.trim().to_owned())
+        .unwrap_or_else(|_| "this host".into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_second_holder_is_refused_until_the_first_drops() {
+        let dir = std::env::temp_dir().join(format!("stickslip-lock-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let out = dir.join("out.csv");
+        let lock = dir.join("out.csv.lock");
+        let first = OutputLock::acquire(&out, &lock).unwrap();
+        let err = OutputLock::acquire(&out, &lock).unwrap_err();
+        let msg = err.to_string();
+        assert!(
+            msg.contains("being written by another process")
+                && msg.contains(&format!("pid {}", std::process::id())),
+            "{msg}"
+        );
+        drop(first);
+        let again = OutputLock::acquire(&out, &lock).unwrap();
+        assert_eq!(again.path(), lock);
+        drop(again);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

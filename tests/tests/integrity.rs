@@ -1,0 +1,170 @@
+//! Integrity under misuse (issue 14): a rerun with other settings is refused instead of
+//! mixing rows, and a second writer of the same grid output or study folder is refused
+//! instead of doubling them. Each test checks the command, its exit code, its message and
+//! that no file changed.
+
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+use stickslip_tests::{bin, read_csv, wait_until, Study};
+
+/// A quick sticking-time grid (no LLE) into `out` with extra arguments.
+fn grid(study: &Study, out: &str, n: usize, extra: &[&str]) -> Command {
+    let mut c = Command::new(bin("coordinator"));
+    c.arg("grid")
+        .args(["--vary", "K1=0.5:1.0", "--vary", "K2=0:0.5", "--n"])
+        .arg(n.to_string())
+        .args(["--workers", "2", "--quiet", "-o"])
+        .arg(study.path(out))
+        .args(study.coordinator_args())
+        .args(extra)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    c
+}
+
+/// Waits for a child with a hard limit, killing it if it overruns; status and stderr.
+fn finish(mut child: Child, limit: Duration) -> (std::process::ExitStatus, String) {
+    let end = Instant::now() + limit;
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            let mut err = String::new();
+            if let Some(mut e) = child.stderr.take() {
+                use std::io::Read;
+                let _ = e.read_to_string(&mut err);
+            }
+            return (status, err);
+        }
+        if Instant::now() > end {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("process exceeded {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Item 1: a grid rerun with another fixed parameter or other evaluation settings is
+/// refused, naming the difference, and the file is left exactly as it was.
+#[test]
+fn a_grid_rerun_with_other_settings_is_refused() {
+    let s = Study::new("mix");
+    let first = grid(&s, "x.csv", 4, &["--set", "Omega=0.6", "--no-lle"])
+        .spawn()
+        .unwrap();
+    let (status, err) = finish(first, Duration::from_secs(120));
+    assert!(status.success(), "{err}");
+    let before = std::fs::read(s.path("x.csv")).unwrap();
+    assert_eq!(read_csv(&s.path("x.csv")).len(), 4);
+    for (extra, names) in [
+        (&["--set", "Omega=0.9", "--no-lle"][..], "fixed.Omega"),
+        (&["--set", "Omega=0.6"][..], "settings.lyapunov"),
+        (
+            &["--set", "Omega=0.6", "--no-lle", "--rtol", "1e-6"][..],
+            "settings.rtol",
+        ),
+    ] {
+        let rerun = grid(&s, "x.csv", 4, extra).spawn().unwrap();
+        let (status, err) = finish(rerun, Duration::from_secs(120));
+        assert!(!status.success(), "{extra:?} was accepted: {err}");
+        assert!(
+            err.contains("was computed with other settings") && err.contains(names),
+            "{extra:?}: {err}"
+        );
+        assert_eq!(std::fs::read(s.path("x.csv")).unwrap(), before, "{extra:?}");
+    }
+    // The same settings again: nothing to do, nothing changed.
+    let same = grid(&s, "x.csv", 4, &["--set", "Omega=0.6", "--no-lle"])
+        .spawn()
+        .unwrap();
+    let (status, err) = finish(same, Duration::from_secs(120));
+    assert!(status.success(), "{err}");
+    assert_eq!(std::fs::read(s.path("x.csv")).unwrap(), before);
+}
+
+/// Item 3: a second grid on the same output is refused while the first runs; the first
+/// finishes with every point exactly once.
+#[test]
+fn a_second_grid_on_the_same_output_is_refused() {
+    let s = Study::new("two");
+    let first = grid(&s, "y.csv", 60, &[]).spawn().unwrap();
+    let lock = s.path("y.csv.lock");
+    assert!(
+        wait_until(Duration::from_secs(60), || std::fs::read_to_string(&lock)
+            .is_ok_and(|t| t.contains("pid"))),
+        "the first grid never took its lock"
+    );
+    let s2 = Study::new("two");
+    // Same output file, another namespace: only the lock can stop it.
+    let mut second = Command::new(bin("coordinator"));
+    second
+        .arg("grid")
+        .args(["--vary", "K1=0.5:1.0", "--vary", "K2=0:0.5", "--n", "60"])
+        .args(["--workers", "1", "--quiet", "-o"])
+        .arg(s.path("y.csv"))
+        .args(s2.coordinator_args())
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    let (status, err) = finish(second.spawn().unwrap(), Duration::from_secs(60));
+    assert!(!status.success(), "the second grid ran: {err}");
+    assert!(
+        err.contains("being written by another process") && err.contains("pid"),
+        "{err}"
+    );
+    let (status, err) = finish(first, Duration::from_secs(600));
+    assert!(status.success(), "{err}");
+    let rows = read_csv(&s.path("y.csv"));
+    let mut ids: Vec<u64> = rows.iter().map(|r| r["id"].parse().unwrap()).collect();
+    ids.sort_unstable();
+    assert_eq!(ids, (0..60).collect::<Vec<u64>>());
+}
+
+/// Item 2: `resume` of a study that another process is running is refused, and the
+/// study's journal ends up with each result once.
+#[test]
+fn a_second_process_on_a_study_folder_is_refused() {
+    let s = Study::new("dup");
+    let dir = s.path("study");
+    let mut run = Command::new(bin("coordinator"));
+    run.args(["run", "--problem", "P1", "--workers", "1", "--quiet", "-o"])
+        .arg(&dir)
+        .args(s.coordinator_args())
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    let first = run.spawn().unwrap();
+    assert!(
+        wait_until(Duration::from_secs(60), || dir
+            .join("journal.jsonl")
+            .exists()),
+        "no journal"
+    );
+    let s2 = Study::new("dup");
+    let mut resume = Command::new(bin("coordinator"));
+    resume
+        .arg("resume")
+        .arg(&dir)
+        .args(s2.coordinator_args())
+        .args(["--workers", "1", "--quiet"])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    let (status, err) = finish(resume.spawn().unwrap(), Duration::from_secs(60));
+    assert!(!status.success(), "the second process ran: {err}");
+    assert!(err.contains("being written by another process"), "{err}");
+    let (status, err) = finish(first, Duration::from_secs(600));
+    assert!(status.success(), "{err}");
+    let journal = std::fs::read_to_string(dir.join("journal.jsonl")).unwrap();
+    let mut ids: Vec<u64> = journal
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter(|v| v["kind"] == "result")
+        .filter_map(|v| v["id"].as_u64())
+        .collect();
+    let n = ids.len();
+    ids.sort_unstable();
+    ids.dedup();
+    assert_eq!(ids.len(), n, "a result journaled twice");
+    assert_eq!(n, 35, "P1's budget");
+}
