@@ -317,7 +317,7 @@ fn a_task_that_keeps_timing_out_is_recorded_as_failed() {
         &[
             "--fixed-time",
             "--t-average",
-            "1000000",
+            "90000",
             "--blocks",
             "2",
             "--task-timeout",
@@ -329,7 +329,13 @@ fn a_task_that_keeps_timing_out_is_recorded_as_failed() {
     .spawn()
     .unwrap();
     let (status, err) = finish(child, Duration::from_secs(60));
-    assert!(status.success(), "{err}");
+    // Every point of the grid failed: the grid says so with a non-zero exit (issue 14),
+    // the failed row kept with its reason.
+    assert!(!status.success(), "{err}");
+    assert!(
+        err.contains("every one of the 1 points evaluated failed"),
+        "{err}"
+    );
     let rows = read_csv(&study.path("t.csv"));
     assert_eq!(rows.len(), 1);
     assert_eq!(rows[0]["status"], "failed");

@@ -168,3 +168,34 @@ fn a_second_process_on_a_study_folder_is_refused() {
     assert_eq!(ids.len(), n, "a result journaled twice");
     assert_eq!(n, 35, "P1's budget");
 }
+
+/// Item 5: inputs that cannot be simulated meaningfully are refused before any work, with
+/// the rule's reason, a usage exit code (2) and no output file.
+#[test]
+fn runaway_inputs_are_refused_before_any_work() {
+    let s = Study::new("bad");
+    for (extra, msg) in [
+        (&["--set", "D=-1"][..], "negative damping"),
+        (&["--set", "K1=-1"][..], "negative cubic stiffness"),
+        (&["--set", "Omega=0"][..], "forcing frequency must be > 0"),
+        (&["--set", "sigma1=-1"][..], "sigma1 = -1: must be >= 0"),
+        (&["--window-end", "1e308"][..], "<= 1e5 s"),
+        (
+            &["--t-average", "1e7"][..],
+            "t_transient + t_average must be <= 1e5 s",
+        ),
+    ] {
+        let out = Command::new(bin("coordinator"))
+            .arg("grid")
+            .args(["--vary", "K2=0:0.5", "--n", "3", "--quiet", "-o"])
+            .arg(s.path("bad.csv"))
+            .args(s.coordinator_args())
+            .args(extra)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(msg), "{extra:?}: {err}");
+        assert!(!s.path("bad.csv").exists(), "{extra:?} left an output");
+    }
+}

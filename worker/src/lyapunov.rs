@@ -308,6 +308,13 @@ impl LyapunovSettings {
         if self.blocks < 2 {
             return bad("blocks", "must be at least 2");
         }
+        if self.t_transient + self.t_average > crate::sticking::MAX_HORIZON {
+            return bad(
+                "t_average",
+                "t_transient + t_average must be <= 1e5 s (a longer integration outlasts any \
+                 task timeout)",
+            );
+        }
         if let Method::AxisJacobian { step, .. } = self.method {
             // The map advances in whole steps: the transient and the blocks must be made of
             // them.

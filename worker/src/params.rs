@@ -170,6 +170,17 @@ pub enum ParamError {
         /// Value given.
         value: f64,
     },
+    /// A value that makes the oscillator meaningless to simulate (it diverges or has no
+    /// forcing), with the reason.
+    #[error("parameter {name} = {value}: {rule}")]
+    Unphysical {
+        /// Parameter.
+        name: ParamName,
+        /// Value given.
+        value: f64,
+        /// The rule and why it exists.
+        rule: &'static str,
+    },
     /// `μs < μk`: static friction below kinetic friction.
     #[error(
         "mu_s must be >= mu_k (static friction at least kinetic), got mu_s = {mu_s}, mu_k = {mu_k}"
@@ -304,6 +315,42 @@ impl RawParams {
                     value: v(p),
                 });
             }
+        }
+        let rules: [(ParamName, bool, &'static str); 5] = [
+            (
+                ParamName::Omega,
+                v(ParamName::Omega) > 0.0,
+                "the forcing frequency must be > 0",
+            ),
+            (
+                ParamName::D,
+                v(ParamName::D) >= 0.0,
+                "must be >= 0: negative damping feeds energy into the motion, which then grows \
+                 without bound",
+            ),
+            (
+                ParamName::Sigma1,
+                v(ParamName::Sigma1) >= 0.0,
+                "must be >= 0: negative bristle damping feeds energy into the friction contact",
+            ),
+            (
+                ParamName::Sigma2,
+                v(ParamName::Sigma2) >= 0.0,
+                "must be >= 0: negative viscous friction feeds energy into the motion",
+            ),
+            (
+                ParamName::K1,
+                v(ParamName::K1) >= 0.0,
+                "must be >= 0: a negative cubic stiffness turns the spring repulsive at large \
+                 deflection and the mass escapes",
+            ),
+        ];
+        if let Some(&(name, _, rule)) = rules.iter().find(|r| !r.1) {
+            return Err(ParamError::Unphysical {
+                name,
+                value: v(name),
+                rule,
+            });
         }
         if v(ParamName::MuS) < v(ParamName::MuK) {
             return Err(ParamError::StaticBelowKinetic {
@@ -475,6 +522,21 @@ mod tests {
             (&["K3=1"], "unknown parameter 'K3' (known: M, V0,"),
             (&["K1"], "expected NAME=VALUE, got 'K1'"),
             (&["K1=abc"], "parameter K1: 'abc' is not a number"),
+            (
+                &["Omega=0"],
+                "parameter Omega = 0: the forcing frequency must be > 0",
+            ),
+            (&["Omega=-1"], "parameter Omega = -1: the forcing frequency"),
+            (
+                &["D=-1"],
+                "parameter D = -1: must be >= 0: negative damping",
+            ),
+            (&["sigma1=-0.5"], "parameter sigma1 = -0.5: must be >= 0"),
+            (&["sigma2=-0.5"], "parameter sigma2 = -0.5: must be >= 0"),
+            (
+                &["K1=-1"],
+                "parameter K1 = -1: must be >= 0: a negative cubic stiffness",
+            ),
         ];
         for (args, msg) in cases {
             let e = err_of(args);

@@ -24,11 +24,19 @@ impl Default for StickingSettings {
     }
 }
 
+/// The longest simulated time any setting may ask for (s): 400 times the default sticking
+/// window's end and 100 times the paper's longest Lyapunov run; at roughly 1 ms of work per
+/// simulated second that is minutes per point, beyond it a task only ever times out.
+pub const MAX_HORIZON: f64 = 1e5;
+
 /// Why sticking settings were rejected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum StickingSettingsError {
     /// The window is empty, inverted, negative or not finite.
-    #[error("sticking window [{t_start}, {t_end}] must satisfy 0 <= t_start < t_end < inf")]
+    #[error(
+        "sticking window [{t_start}, {t_end}] must satisfy 0 <= t_start < t_end <= 1e5 s \
+         (a longer integration outlasts any task timeout)"
+    )]
     Window {
         /// Start given.
         t_start: f64,
@@ -46,7 +54,7 @@ pub enum StickingSettingsError {
 impl StickingSettings {
     /// Checks the window and threshold.
     pub fn validate(&self) -> Result<(), StickingSettingsError> {
-        if !(self.t_start >= 0.0 && self.t_start < self.t_end && self.t_end.is_finite()) {
+        if !(self.t_start >= 0.0 && self.t_start < self.t_end && self.t_end <= MAX_HORIZON) {
             return Err(StickingSettingsError::Window {
                 t_start: self.t_start,
                 t_end: self.t_end,
@@ -165,6 +173,19 @@ mod tests {
             ..Default::default()
         };
         assert!(s.validate().unwrap_err().to_string().contains("window"));
+        for t_end in [1e308, f64::INFINITY, MAX_HORIZON * 1.01] {
+            let s = StickingSettings {
+                t_end,
+                ..Default::default()
+            };
+            let e = s.validate().unwrap_err().to_string();
+            assert!(e.contains("<= 1e5 s"), "{t_end}: {e}");
+        }
+        let edge = StickingSettings {
+            t_end: MAX_HORIZON,
+            ..Default::default()
+        };
+        assert!(edge.validate().is_ok());
         let s = StickingSettings {
             v_threshold: 0.0,
             ..Default::default()

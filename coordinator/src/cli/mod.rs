@@ -828,7 +828,9 @@ fn grid(a: GridArgs) -> Result<(), CliError> {
     let mut progress = progress_for(a.run.quiet, plan.points.len());
     let summary = crate::grid::run_grid(&plan, &a.out, &ns, cfg, wait, progress.as_mut()).map_err(
         |e| match e {
-            crate::grid::GridError::Mismatch { .. } => usage(e),
+            crate::grid::GridError::Mismatch { .. }
+            | crate::grid::GridError::Settings { .. }
+            | crate::grid::GridError::Locked(_) => usage(e),
             other => run_err(other),
         },
     )?;
@@ -840,5 +842,13 @@ fn grid(a: GridArgs) -> Result<(), CliError> {
         summary.ok,
         summary.failed
     );
+    if summary.failed > 0 && summary.ok == 0 {
+        return Err(run_err(anyhow!(
+            "every one of the {} points evaluated failed (their rows, with the reason in the \
+             error column, are in {})",
+            summary.failed,
+            a.out.display()
+        )));
+    }
     Ok(())
 }
