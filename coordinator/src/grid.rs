@@ -48,6 +48,9 @@ pub enum GridError {
         /// What differs.
         detail: String,
     },
+    /// The same parameter is given twice.
+    #[error("parameter {0} is given twice; give each varying parameter once")]
+    Duplicate(ParamName),
     /// Another process writes the same output.
     #[error(transparent)]
     Locked(#[from] crate::lock::LockError),
@@ -127,6 +130,13 @@ impl GridPlan {
     ) -> Result<Self, GridError> {
         if values.is_empty() {
             return Err(GridError::Invalid("no points"));
+        }
+        if let Some((_, &n)) = names
+            .iter()
+            .enumerate()
+            .find(|(i, n)| names[..*i].contains(n))
+        {
+            return Err(GridError::Duplicate(n));
         }
         let points = values
             .iter()

@@ -572,6 +572,24 @@ pub fn from_toml(text: &str) -> Result<Problem, ProblemError> {
             .iter()
             .map(|(k, [lo, hi])| Ok((k.parse::<ParamName>()?, *lo, *hi)))
             .collect::<Result<_, ProblemError>>()?;
+        for (i, (n, _, _)) in p.vary.iter().enumerate() {
+            if p.vary[..i].iter().any(|v| v.0 == *n) {
+                return Err(setting(
+                    "vary",
+                    format!("{n} is listed twice (under two of its names)"),
+                ));
+            }
+            let fixed_too = raw.fixed.as_ref().is_some_and(|f| {
+                f.keys()
+                    .any(|k| k.parse::<ParamName>().is_ok_and(|m| m == *n))
+            });
+            if fixed_too {
+                return Err(setting(
+                    "vary",
+                    format!("{n} is in both [vary] and [fixed]; give it once"),
+                ));
+            }
+        }
         p.paper = None;
         p.reference_size = 5000 * p.vary.len().min(3);
     }
@@ -823,6 +841,14 @@ mod tests {
         assert_eq!(k.nugget.setting(), Nugget::estimated());
         assert_eq!(k.fit_objective, FitObjective::LeaveOneOut);
         let bad = [
+            (
+                "qoi = \"lle\"\n[vary]\nK2 = [0, 0.5]\n[fixed]\nK2 = 0.3\n",
+                "K2 is in both [vary] and [fixed]",
+            ),
+            (
+                "qoi = \"lle\"\n[vary]\nmu_k = [0.1, 0.2]\n\"μk\" = [0.1, 0.3]\n",
+                "mu_k is listed twice",
+            ),
             (
                 "preset = \"P0\"\n[study]\nnugget = \"big\"\n",
                 "'big' is not rule or estimated",

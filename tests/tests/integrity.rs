@@ -199,3 +199,35 @@ fn runaway_inputs_are_refused_before_any_work() {
         assert!(!s.path("bad.csv").exists(), "{extra:?} left an output");
     }
 }
+
+/// Item 8: conflicting inputs are refused (usage exit 2), nothing written.
+#[test]
+fn conflicting_inputs_are_refused() {
+    let s = Study::new("cfl");
+    std::fs::write(s.path("pts.csv"), "K1,K1\n0.6,0.7\n").unwrap();
+    let pts = s.path("pts.csv").display().to_string();
+    for (args, msg) in [
+        (
+            vec!["--vary", "K1=0.5:1.0", "--vary", "K1=0.6:0.9", "--n", "3"],
+            "parameter K1 is given twice",
+        ),
+        (
+            vec!["--vary", "K1=0.5:1.0", "--set", "K1=0.7", "--n", "3"],
+            "parameter K1 is both set (--set K1=0.7) and varied (--vary)",
+        ),
+        (vec!["--points", &pts], "parameter K1 is given twice"),
+    ] {
+        let out = Command::new(bin("coordinator"))
+            .arg("grid")
+            .args(&args)
+            .args(["--quiet", "-o"])
+            .arg(s.path("c.csv"))
+            .args(s.coordinator_args())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(msg), "{args:?}: {err}");
+        assert!(!s.path("c.csv").exists(), "{args:?} left an output");
+    }
+}

@@ -818,6 +818,22 @@ fn grid(a: GridArgs) -> Result<(), CliError> {
         }
     }
     .map_err(usage)?;
+    // A parameter both fixed by --set and varied would silently lose one of the two.
+    for s in &a.params.set {
+        let name = s.split_once('=').map_or(s.as_str(), |(n, _)| n).trim();
+        if let Ok(n) = name.parse::<ParamName>() {
+            if plan.names.contains(&n) {
+                return Err(usage(anyhow!(
+                    "parameter {n} is both set (--set {s}) and varied ({}); give it once",
+                    if a.points.is_some() {
+                        "a column of --points"
+                    } else {
+                        "--vary"
+                    }
+                )));
+            }
+        }
+    }
     let (cfg, wait) = a.run.dispatch_config()?;
     let ns = a.run.namespace()?;
     tracing::info!(
