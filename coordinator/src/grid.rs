@@ -340,6 +340,13 @@ impl ResultsFile {
     /// Opens `path` for `plan`. An existing file must have the same header and the same
     /// point values; a torn last line (a crash mid-write) is cut off.
     pub fn open(path: &Path, plan: &GridPlan) -> Result<Self, GridError> {
+        Self::open_with(path, plan, false)
+    }
+
+    /// [`ResultsFile::open`]; with `retry_failed`, rows of failed evaluations are removed
+    /// first (the file is rewritten atomically: a copy without them replaces it), so that
+    /// their points are evaluated again.
+    pub fn open_with(path: &Path, plan: &GridPlan, retry_failed: bool) -> Result<Self, GridError> {
         let lock = crate::lock::OutputLock::acquire(path, &lock_path(path))?;
         let header = plan.header();
         let mut done = HashSet::new();
@@ -383,6 +390,9 @@ impl ResultsFile {
             .create(true)
             .open(path)
             .map_err(io(path))?;
+        let status_col = 1 + plan.names.len();
+        let mut kept_lines: Vec<String> = Vec::new();
+        let mut dropped = 0usize;
         if exists {
             let mut keep: u64 = 0;
             let mut reader = BufReader::new(&file);
@@ -412,12 +422,41 @@ impl ResultsFile {
                         path: path.into(),
                         detail: format!("line {lineno}: {detail}"),
                     })?;
+                    if retry_failed && l.split(',').nth(status_col) == Some("failed") {
+                        dropped += 1;
+                        keep += n as u64;
+                        continue;
+                    }
                     done.insert(id);
+                }
+                if retry_failed {
+                    kept_lines.push(l.to_owned());
                 }
                 keep += n as u64;
             }
             drop(reader);
-            if keep < file.metadata().map_err(io(path))?.len() {
+            if dropped > 0 {
+                let mut tmp_name = path.as_os_str().to_owned();
+                tmp_name.push(".retry.tmp");
+                let tmp = PathBuf::from(tmp_name);
+                let mut text = kept_lines.join("\n");
+                text.push('\n');
+                {
+                    let mut t = File::create(&tmp).map_err(io(&tmp))?;
+                    t.write_all(text.as_bytes()).map_err(io(&tmp))?;
+                    t.sync_all().map_err(io(&tmp))?;
+                }
+                std::fs::rename(&tmp, path).map_err(io(path))?;
+                file = OpenOptions::new()
+                    .read(true)
+                    .append(true)
+                    .open(path)
+                    .map_err(io(path))?;
+                tracing::info!(
+                    "{}: {dropped} failed rows removed for a retry",
+                    path.display()
+                );
+            } else if keep < file.metadata().map_err(io(path))?.len() {
                 file.set_len(keep).map_err(io(path))?;
             }
             file.seek(SeekFrom::End(0)).map_err(io(path))?;
@@ -610,7 +649,21 @@ pub fn run_grid(
     worker_wait: Duration,
     progress: &mut dyn Progress,
 ) -> Result<GridSummary, GridError> {
-    let mut file = ResultsFile::open(out, plan)?;
+    run_grid_with(plan, out, ns, cfg, worker_wait, progress, false)
+}
+
+/// [`run_grid`]; with `retry_failed`, the points whose rows record a failure are evaluated
+/// again (their old rows removed first).
+pub fn run_grid_with(
+    plan: &GridPlan,
+    out: &Path,
+    ns: &Namespace,
+    cfg: DispatchConfig,
+    worker_wait: Duration,
+    progress: &mut dyn Progress,
+    retry_failed: bool,
+) -> Result<GridSummary, GridError> {
+    let mut file = ResultsFile::open_with(out, plan, retry_failed)?;
     let mut summary = GridSummary {
         total: plan.points.len(),
         skipped: file.done().len(),

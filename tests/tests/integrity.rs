@@ -231,3 +231,47 @@ fn conflicting_inputs_are_refused() {
         assert!(!s.path("c.csv").exists(), "{args:?} left an output");
     }
 }
+
+/// Item 7: rows that failed for a passing reason (here: a task timeout too short for the
+/// evaluation) are evaluated again with `--retry-failed`, which replaces them; without it
+/// a rerun keeps them.
+#[test]
+fn failed_rows_can_be_retried() {
+    let s = Study::new("rty");
+    let slow = ["--fixed-time", "--t-average", "60000", "--blocks", "2"];
+    let cmd = |extra: &[&str]| {
+        let mut c = grid(&s, "r.csv", 2, &slow);
+        c.args(extra);
+        c
+    };
+    let (status, err) = finish(
+        cmd(&["--task-timeout", "0.5", "--max-attempts", "1"])
+            .spawn()
+            .unwrap(),
+        Duration::from_secs(120),
+    );
+    let rows = read_csv(&s.path("r.csv"));
+    assert_eq!(rows.len(), 2);
+    let failed = rows.iter().filter(|r| r["status"] == "failed").count();
+    assert!(failed >= 1, "no evaluation outlasted 0.5 s: {rows:?}");
+    // Exit status: non-zero exactly when every point failed.
+    assert_eq!(status.success(), failed < 2, "{err}");
+    // A plain rerun: nothing to do, the failed rows stay.
+    let before = std::fs::read(s.path("r.csv")).unwrap();
+    let (_, err) = finish(cmd(&[]).spawn().unwrap(), Duration::from_secs(120));
+    assert!(err.contains("2 already done"), "{err}");
+    assert_eq!(std::fs::read(s.path("r.csv")).unwrap(), before);
+    // With --retry-failed and a timeout that fits: both points evaluated, once each.
+    let (status, err) = finish(
+        cmd(&["--task-timeout", "300", "--retry-failed"])
+            .spawn()
+            .unwrap(),
+        Duration::from_secs(300),
+    );
+    assert!(status.success(), "{err}");
+    let rows = read_csv(&s.path("r.csv"));
+    let mut ids: Vec<&str> = rows.iter().map(|r| r["id"].as_str()).collect();
+    ids.sort_unstable();
+    assert_eq!(ids, ["0", "1"], "{rows:?}");
+    assert!(rows.iter().all(|r| r["status"] == "ok"), "{rows:?}");
+}

@@ -228,6 +228,10 @@ pub struct GridArgs {
     /// Points of a TPLHD, or levels per dimension of a regular grid.
     #[arg(long, short, default_value_t = 100)]
     n: usize,
+    /// Evaluate again the points whose rows record a failure (e.g. workers that died for a
+    /// passing reason); their old rows are removed first.
+    #[arg(long)]
+    retry_failed: bool,
     #[command(flatten)]
     params: ParamArgs,
     #[command(flatten)]
@@ -842,14 +846,21 @@ fn grid(a: GridArgs) -> Result<(), CliError> {
         "grid starts"
     );
     let mut progress = progress_for(a.run.quiet, plan.points.len());
-    let summary = crate::grid::run_grid(&plan, &a.out, &ns, cfg, wait, progress.as_mut()).map_err(
-        |e| match e {
-            crate::grid::GridError::Mismatch { .. }
-            | crate::grid::GridError::Settings { .. }
-            | crate::grid::GridError::Locked(_) => usage(e),
-            other => run_err(other),
-        },
-    )?;
+    let summary = crate::grid::run_grid_with(
+        &plan,
+        &a.out,
+        &ns,
+        cfg,
+        wait,
+        progress.as_mut(),
+        a.retry_failed,
+    )
+    .map_err(|e| match e {
+        crate::grid::GridError::Mismatch { .. }
+        | crate::grid::GridError::Settings { .. }
+        | crate::grid::GridError::Locked(_) => usage(e),
+        other => run_err(other),
+    })?;
     eprintln!(
         "{}: {} points, {} already done, {} evaluated, {} failed",
         a.out.display(),
