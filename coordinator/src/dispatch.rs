@@ -462,7 +462,24 @@ pub enum DispatchError {
     /// SIGTERM or SIGINT.
     #[error("terminated by signal")]
     Terminated,
+    /// Spawned workers keep exiting on their own before they ever report ready: the worker
+    /// binary cannot serve (wrong binary, missing library, bad arguments).
+    #[error(
+        "worker processes of {bin} exited {times} times in a row before reporting ready (last: \
+         {status}); check --worker-bin"
+    )]
+    CrashLoop {
+        /// Executable.
+        bin: String,
+        /// Consecutive early exits.
+        times: usize,
+        /// The last exit status.
+        status: String,
+    },
 }
+
+/// Consecutive exits before `hello` after which the dispatcher stops respawning.
+pub const CRASH_LOOP_EXITS: usize = 5;
 
 /// Drives the ledger with real processes over the bus.
 pub struct Dispatcher {
@@ -471,6 +488,8 @@ pub struct Dispatcher {
     ledger: Ledger,
     children: HashMap<u32, Child>,
     respawns: usize,
+    /// Consecutive workers that exited by themselves before their `hello`.
+    early_exits: usize,
     last_tick: Instant,
     rejected_frames: u64,
 }
@@ -485,6 +504,7 @@ impl Dispatcher {
             cfg,
             children: HashMap::new(),
             respawns: 0,
+            early_exits: 0,
             last_tick: Instant::now(),
             rejected_frames: 0,
         };
@@ -634,7 +654,21 @@ impl Dispatcher {
                 exited.push((w, status));
             }
         }
+        let ready = self.ledger.ready_workers();
         for (w, status) in &exited {
+            // An exit by itself (not a signal) before the worker ever said hello.
+            if status.code().is_some() && !ready.contains(w) {
+                self.early_exits += 1;
+                if self.early_exits >= CRASH_LOOP_EXITS {
+                    return Err(DispatchError::CrashLoop {
+                        bin: self.cfg.worker_bin.display().to_string(),
+                        times: self.early_exits,
+                        status: status.to_string(),
+                    });
+                }
+            } else {
+                self.early_exits = 0;
+            }
             tracing::warn!(worker = w, %status, "worker exited");
             self.children.remove(w);
             self.ledger.worker_died(*w);

@@ -194,6 +194,7 @@ pub fn compute(
     cache: &Path,
     ns: &Namespace,
     cfg: DispatchConfig,
+    worker_wait: Duration,
     progress: &mut dyn Progress,
 ) -> Result<ReferenceSet, ReferenceError> {
     let path = cached_path(cache, problem, size);
@@ -202,7 +203,7 @@ pub fn compute(
         detail: e.to_string(),
     })?;
     let plan = plan(problem, size)?;
-    run_grid(&plan, &path, ns, cfg, Duration::from_secs(60), progress)?;
+    run_grid(&plan, &path, ns, cfg, worker_wait, progress)?;
     load(&path, problem)
 }
 

@@ -145,6 +145,8 @@ pub struct StudyRun {
     pub ns: Namespace,
     /// Progress output.
     pub feedback: Feedback,
+    /// How long the study waits with no live worker before it gives up (`--worker-wait`).
+    pub worker_wait: Duration,
 }
 
 /// What a study produced.
@@ -415,7 +417,10 @@ pub fn run(p: &Problem, run: &StudyRun) -> Result<StudyOutcome, StudyError> {
         "kind": "start", "format": 1, "problem": problem_to_json(p), "reference": reference,
     }))?;
     let mut r = Runner::new(p, run, journal)?;
-    r.main_loop(&[])?;
+    if let Err(e) = r.main_loop(&[]) {
+        r.abort();
+        return Err(e);
+    }
     r.finish()
 }
 
@@ -441,7 +446,10 @@ pub fn resume(dir: &Path, mut run: StudyRun) -> Result<(Problem, StudyOutcome), 
     let p = problem_from_json(&start["problem"]).map_err(bad)?;
     run.dir = dir.to_path_buf();
     let mut r = Runner::new(&p, &run, journal)?;
-    r.main_loop(&records[1..])?;
+    if let Err(e) = r.main_loop(&records[1..]) {
+        r.abort();
+        return Err(e);
+    }
     let out = r.finish()?;
     Ok((p, out))
 }
@@ -622,8 +630,8 @@ impl<'a> Runner<'a> {
                 self.tick(live);
                 if live == 0 {
                     let since = *no_worker_since.get_or_insert_with(Instant::now);
-                    if since.elapsed() > Duration::from_secs(60) {
-                        return Err(StudyError::NoWorkers(60));
+                    if since.elapsed() > self.run.worker_wait {
+                        return Err(StudyError::NoWorkers(self.run.worker_wait.as_secs()));
                     }
                 } else {
                     no_worker_since = None;
@@ -842,6 +850,17 @@ impl<'a> Runner<'a> {
                 json!({"event": "progress", "samples": self.observed(), "budget": self.p.budget,
                        "failed": self.outcome.failed, "live_workers": live, "score": last})
             );
+        }
+    }
+
+    /// On an error: stops the workers and removes the namespace's shared-memory files (what
+    /// [`Runner::finish`] does on success); the journal keeps every completed evaluation.
+    fn abort(&mut self) {
+        if let Some(b) = &self.bar {
+            b.abandon();
+        }
+        if let Some(d) = self.dispatcher.take() {
+            d.shutdown(Duration::from_secs(2));
         }
     }
 

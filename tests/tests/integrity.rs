@@ -275,3 +275,55 @@ fn failed_rows_can_be_retried() {
     assert_eq!(ids, ["0", "1"], "{rows:?}");
     assert!(rows.iter().all(|r| r["status"] == "ok"), "{rows:?}");
 }
+
+/// Item 6: a worker binary that exits at once is not respawned ~90 times: after a few exits
+/// before any hello the run stops, naming the binary; and `run` honours `--worker-wait`.
+#[test]
+fn a_worker_binary_that_cannot_serve_stops_the_run_and_worker_wait_is_honoured() {
+    let s = Study::new("wkr");
+    let out = Command::new(bin("coordinator"))
+        .arg("grid")
+        .args(["--vary", "K2=0:0.5", "--n", "3", "--no-lle", "--quiet"])
+        .args(["--workers", "2", "--worker-bin", "/bin/false", "-o"])
+        .arg(s.path("w.csv"))
+        .args(["--study", &s.id, "--root"])
+        .arg(s.root())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(
+        err.contains("/bin/false exited 5 times in a row before reporting ready"),
+        "{err}"
+    );
+    assert!(
+        s.shm_leftovers().is_empty(),
+        "grid: {:?}",
+        s.shm_leftovers()
+    );
+    // No worker at all (they would be started separately): the study gives up after the
+    // --worker-wait it was given, not after a fixed minute.
+    let child = Command::new(bin("coordinator"))
+        .args([
+            "run",
+            "--problem",
+            "P1",
+            "--workers",
+            "0",
+            "--worker-wait",
+            "2",
+        ])
+        .args(["--quiet", "-o"])
+        .arg(s.path("study"))
+        .args(["--study", &s.id, "--root"])
+        .arg(s.root())
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (status, err) = finish(child, Duration::from_secs(45));
+    assert!(!status.success(), "{err}");
+    assert!(err.contains("no live worker for 2 s"), "{err}");
+    assert!(s.shm_leftovers().is_empty(), "{:?}", s.shm_leftovers());
+}

@@ -511,11 +511,11 @@ fn reference(
     apply_estimator_args(&mut p, estimator)?;
     let size = size.unwrap_or(p.reference_size);
     let cache = cache.unwrap_or_else(crate::reference::default_cache);
-    let (cfg, _) = run.dispatch_config()?;
+    let (cfg, wait) = run.dispatch_config()?;
     let ns = run.namespace()?;
     let mut progress = progress_for(run.quiet, size);
     let started = std::time::Instant::now();
-    let r = crate::reference::compute(&p, size, &cache, &ns, cfg, progress.as_mut())
+    let r = crate::reference::compute(&p, size, &cache, &ns, cfg, wait, progress.as_mut())
         .map_err(run_err)?;
     eprintln!("{}: {} reference points", r.path.display(), r.x.len());
     if let Some(dir) = export {
@@ -557,10 +557,10 @@ fn obtain_reference(
                     p.name,
                     path.display()
                 );
-                let (cfg, _) = run.dispatch_config()?;
+                let (cfg, wait) = run.dispatch_config()?;
                 let ns = run.namespace()?;
                 let mut progress = progress_for(run.quiet, size);
-                crate::reference::compute(p, size, cache, &ns, cfg, progress.as_mut())
+                crate::reference::compute(p, size, cache, &ns, cfg, wait, progress.as_mut())
                     .map(Some)
                     .map_err(run_err)
             }
@@ -615,7 +615,7 @@ fn run_study(a: RunStudyArgs) -> Result<(), CliError> {
     if run_args.workers.is_none() {
         run_args.workers = p.workers;
     }
-    let (cfg, _) = run_args.dispatch_config()?;
+    let (cfg, wait) = run_args.dispatch_config()?;
     let cache = a
         .cache
         .clone()
@@ -666,6 +666,7 @@ fn run_study(a: RunStudyArgs) -> Result<(), CliError> {
             dispatch: cfg.clone(),
             ns: run_args.namespace()?,
             feedback,
+            worker_wait: wait,
         };
         let out = crate::study::run(&pr, &run).map_err(run_err)?;
         report(&pr, &dir, &out);
@@ -682,7 +683,7 @@ fn resume_study(
     run: &RunArgs,
     feedback: &FeedbackArgs,
 ) -> Result<(), CliError> {
-    let (cfg, _) = run.dispatch_config()?;
+    let (cfg, wait) = run.dispatch_config()?;
     let journal = dir.join("journal.jsonl");
     if !journal.exists() {
         return Err(usage(anyhow!("{} has no journal.jsonl", dir.display())));
@@ -726,6 +727,7 @@ fn resume_study(
             quiet: run.quiet,
             json: feedback.json,
         },
+        worker_wait: wait,
     };
     let (p, out) = crate::study::resume(dir, run_cfg).map_err(run_err)?;
     debug_assert_eq!(p.name, records_problem.name);

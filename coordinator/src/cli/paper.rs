@@ -403,7 +403,7 @@ fn study(
     reference: &Option<ReferenceSet>,
     run: &RunArgs,
 ) -> Result<StudyOutcome, CliError> {
-    let (dispatch, _) = run.dispatch_config()?;
+    let (dispatch, worker_wait) = run.dispatch_config()?;
     let sr = StudyRun {
         dir: dir.to_path_buf(),
         reference: reference.clone(),
@@ -413,6 +413,7 @@ fn study(
             quiet: true,
             json: false,
         },
+        worker_wait,
     };
     if !dir.join("journal.jsonl").exists() {
         return crate::study::run(p, &sr).map_err(run_err);
