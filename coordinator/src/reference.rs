@@ -73,6 +73,65 @@ pub fn find(cache: &Path, problem: &Problem, size: usize) -> Option<PathBuf> {
         .find(|p| std::fs::read_to_string(p).is_ok_and(|t| t.lines().count() > size))
 }
 
+/// The reference set of `problem` with `size` points: the cached copy if it is complete and
+/// sound, else the shipped one (`data/reference`), each checked by [`load`] and for exactly
+/// the ids `0..size`. A corrupt cached copy is reported and passed over for a sound shipped
+/// one; `Ok(None)` when neither exists complete (the caller computes it), an error when the
+/// only complete copy is corrupt (naming it: remove it to recompute).
+pub fn find_checked(
+    cache: &Path,
+    problem: &Problem,
+    size: usize,
+) -> Result<Option<ReferenceSet>, ReferenceError> {
+    let cached = cached_path(cache, problem, size);
+    let shipped = cached
+        .file_name()
+        .map(|n| shipped_dir().join(n))
+        .unwrap_or_default();
+    let mut corrupt = None;
+    for path in [cached, shipped] {
+        let complete = std::fs::read_to_string(&path).is_ok_and(|t| t.lines().count() > size);
+        if !complete {
+            continue;
+        }
+        match load(&path, problem).and_then(|r| check_ids(r, &path, size)) {
+            Ok(r) => return Ok(Some(r)),
+            Err(e) => {
+                tracing::warn!("{e}; not used");
+                corrupt.get_or_insert(e);
+            }
+        }
+    }
+    match corrupt {
+        Some(ReferenceError::Invalid { path, detail }) => Err(ReferenceError::Invalid {
+            path,
+            detail: format!("{detail} (remove the file to recompute the reference set)"),
+        }),
+        Some(e) => Err(e),
+        None => Ok(None),
+    }
+}
+
+/// Checks that a loaded set and its failed rows cover exactly the ids `0..size`.
+fn check_ids(r: ReferenceSet, path: &Path, size: usize) -> Result<ReferenceSet, ReferenceError> {
+    let text = std::fs::read_to_string(path).map_err(|e| ReferenceError::Invalid {
+        path: path.to_path_buf(),
+        detail: e.to_string(),
+    })?;
+    let rows = text
+        .lines()
+        .skip(1)
+        .filter(|l| !l.trim().is_empty())
+        .count();
+    if rows != size {
+        return Err(ReferenceError::Invalid {
+            path: path.to_path_buf(),
+            detail: format!("{rows} points where the reference set has {size}"),
+        });
+    }
+    Ok(r)
+}
+
 /// A grid CSV read whole: its column names and its data lines.
 struct Table {
     path: PathBuf,
@@ -225,11 +284,31 @@ pub fn load(path: &Path, problem: &Problem) -> Result<ReferenceSet, ReferenceErr
     let id = col("id")?;
     let mut rows: Vec<(u64, Vec<f64>, f64)> = Vec::new();
     let mut failed = 0;
+    let mut seen: std::collections::HashMap<u64, usize> = std::collections::HashMap::new();
     for (i, l) in table.rows().enumerate() {
         let c: Vec<&str> = l.split(',').collect();
-        if c.get(status) != Some(&"ok") {
-            failed += 1;
-            continue;
+        let line = i + 2;
+        let row_id: u64 = c
+            .get(id)
+            .and_then(|v| v.parse().ok())
+            .ok_or_else(|| invalid(format!("line {line}: no point id")))?;
+        if let Some(first) = seen.insert(row_id, line) {
+            return Err(invalid(format!(
+                "point {row_id} appears twice (lines {first} and {line})"
+            )));
+        }
+        match c.get(status) {
+            Some(&"ok") => {}
+            Some(&"failed") => {
+                failed += 1;
+                continue;
+            }
+            other => {
+                return Err(invalid(format!(
+                    "line {line}: status {:?} is neither ok nor failed",
+                    other.copied().unwrap_or("")
+                )))
+            }
         }
         let num = |j: usize| -> Result<f64, ReferenceError> {
             c.get(j)
@@ -240,8 +319,7 @@ pub fn load(path: &Path, problem: &Problem) -> Result<ReferenceSet, ReferenceErr
             .iter()
             .map(|&j| num(j))
             .collect::<Result<Vec<_>, _>>()?;
-        let idv = num(id)? as u64;
-        rows.push((idv, x, num(ycol)?));
+        rows.push((row_id, x, num(ycol)?));
     }
     if failed > 0 {
         tracing::warn!(
@@ -258,4 +336,66 @@ pub fn load(path: &Path, problem: &Problem) -> Result<ReferenceSet, ReferenceErr
         y: rows.iter().map(|r| r.2).collect(),
         path: path.to_path_buf(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::problem::preset;
+
+    fn temp_cache(tag: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("stickslip-ref-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    /// A corrupt cached copy is never scored: garbage lines and duplicated points are
+    /// errors naming the line, a copy with points missing is incomplete (recomputed), and a
+    /// corrupt cached copy gives way to the sound shipped one.
+    #[test]
+    fn corrupt_reference_sets_are_refused_or_replaced() {
+        let p = preset("P1").unwrap();
+        let cache = temp_cache("c");
+        let path = cached_path(&cache, &p, 3);
+        let head = "id,Omega,status,sticking_time,lle,lle_uncertainty\n";
+        let good = "0,0.2,ok,1,-0.1,0.01\n1,0.6,failed,,,\n2,1.0,ok,1,0.05,0.01\n";
+        std::fs::write(&path, format!("{head}{good}")).unwrap();
+        let r = find_checked(&cache, &p, 3).unwrap().unwrap();
+        assert_eq!(r.y, vec![-0.1, 0.05]);
+        for (body, msg) in [
+            (
+                "0,0.2,ok,1,-0.1,0.01\n1,0.6,garbage,,,\n2,1.0,ok,1,0.05,0.01\n",
+                "status \"garbage\" is neither ok nor failed",
+            ),
+            (
+                "0,0.2,ok,1,-0.1,0.01\n1,0.6,ok,1,0.1,0.1\n1,0.6,ok,1,0.1,0.1\n",
+                "point 1 appears twice (lines 3 and 4)",
+            ),
+        ] {
+            std::fs::write(&path, format!("{head}{body}")).unwrap();
+            let e = find_checked(&cache, &p, 3).unwrap_err().to_string();
+            assert!(e.contains(msg) && e.contains("remove the file"), "{e}");
+        }
+        std::fs::write(&path, format!("{head}0,0.2,ok,1,-0.1,0.01\n")).unwrap();
+        assert!(find_checked(&cache, &p, 3).unwrap().is_none());
+        // The shipped P1 set behind a corrupt cached copy of the same name.
+        let shipped = shipped_dir().join(
+            cached_path(&cache, &p, p.reference_size)
+                .file_name()
+                .unwrap(),
+        );
+        let text = std::fs::read_to_string(&shipped).unwrap();
+        let mut lines: Vec<&str> = text.lines().collect();
+        lines[10] = "9,0.5,ok,not-a-number,,";
+        std::fs::write(
+            cached_path(&cache, &p, p.reference_size),
+            lines.join("\n") + "\n",
+        )
+        .unwrap();
+        let r = find_checked(&cache, &p, p.reference_size).unwrap().unwrap();
+        assert_eq!(r.path, shipped);
+        assert_eq!(r.x.len(), 5000);
+        std::fs::remove_dir_all(&cache).unwrap();
+    }
 }

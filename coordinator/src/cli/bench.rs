@@ -71,14 +71,15 @@ fn load_problem(name: &str, cache: &std::path::Path) -> Result<BenchProblem, Cli
             "{name} is not a classification (LLE) problem"
         )));
     }
-    let path = crate::reference::find(cache, &p, p.reference_size).ok_or_else(|| {
-        usage(anyhow!(
-            "no reference set of {name} in data/reference or {} (`coordinator reference \
-             --problem {name}` computes it)",
-            cache.display()
-        ))
-    })?;
-    let r = crate::reference::load(&path, &p).map_err(run_err)?;
+    let r = crate::reference::find_checked(cache, &p, p.reference_size)
+        .map_err(run_err)?
+        .ok_or_else(|| {
+            usage(anyhow!(
+                "no reference set of {name} in data/reference or {} (`coordinator reference \
+                 --problem {name}` computes it)",
+                cache.display()
+            ))
+        })?;
     Ok(BenchProblem {
         name: p.name.clone(),
         lower: p.lower(),

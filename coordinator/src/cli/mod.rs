@@ -548,8 +548,8 @@ fn obtain_reference(
         "none" => Ok(None),
         "auto" => {
             let path = crate::reference::cached_path(cache, p, size);
-            if let Some(found) = crate::reference::find(cache, p, size) {
-                return crate::reference::load(&found, p).map(Some).map_err(run_err);
+            if let Some(found) = crate::reference::find_checked(cache, p, size).map_err(run_err)? {
+                return Ok(Some(found));
             }
             {
                 eprintln!(
