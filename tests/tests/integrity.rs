@@ -327,3 +327,54 @@ fn a_worker_binary_that_cannot_serve_stops_the_run_and_worker_wait_is_honoured()
     assert!(err.contains("no live worker for 2 s"), "{err}");
     assert!(s.shm_leftovers().is_empty(), "{:?}", s.shm_leftovers());
 }
+
+/// Item 10: an error's cause is printed once, and logs written to a pipe carry no colour
+/// codes.
+#[test]
+fn messages_say_each_cause_once_without_colour_codes() {
+    let s = Study::new("msg");
+    std::fs::write(s.path("bad.toml"), "preset = \"P2\"\nbogus = 1\n").unwrap();
+    let out = Command::new(bin("coordinator"))
+        .args(["run", "--problem"])
+        .arg(s.path("bad.toml"))
+        .args(["-o"])
+        .arg(s.path("never"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert_eq!(err.matches("unknown field `bogus`").count(), 1, "{err}");
+    // A run that logs warnings (workers that exit at once) into a pipe.
+    let out = Command::new(bin("coordinator"))
+        .arg("grid")
+        .args(["--vary", "K2=0:0.5", "--n", "3", "--no-lle"])
+        .args(["--workers", "1", "--worker-bin", "/bin/false", "-o"])
+        .arg(s.path("w.csv"))
+        .args(["--study", &s.id, "--root"])
+        .arg(s.root())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("WARN"), "{err}");
+    assert!(!err.contains('\u{1b}'), "colour codes in a pipe: {err:?}");
+    assert_eq!(err.matches("exited 5 times in a row").count(), 1, "{err}");
+    // The output named as the user's own points file: refused, the file untouched.
+    std::fs::write(s.path("pts.csv"), "K2\n0.1\n").unwrap();
+    let out = Command::new(bin("coordinator"))
+        .arg("grid")
+        .arg("--points")
+        .arg(s.path("pts.csv"))
+        .arg("-o")
+        .arg(s.path("pts.csv"))
+        .args(["--study", &s.id, "--root"])
+        .arg(s.root())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("is the --points file itself"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(s.path("pts.csv")).unwrap(),
+        "K2\n0.1\n"
+    );
+}

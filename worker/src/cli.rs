@@ -419,6 +419,38 @@ impl CliError {
             CliError::Usage(e) | CliError::Run(e) => e,
         }
     }
+
+    /// The message for the user: the chain of causes joined by `: `, each cause once (an
+    /// error whose text already includes its source's is not followed by it again).
+    pub fn message(&self) -> String {
+        let mut out = String::new();
+        for cause in self.error().chain() {
+            let s = cause.to_string();
+            if out.contains(&s) {
+                continue;
+            }
+            if !out.is_empty() {
+                out.push_str(": ");
+            }
+            out.push_str(&s);
+        }
+        out
+    }
+}
+
+/// The log subscriber of both binaries: warnings and errors to stderr (`RUST_LOG`
+/// overrides), with colour only when stderr is a terminal.
+pub fn init_logging() {
+    use std::io::IsTerminal;
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+                tracing_subscriber::EnvFilter::new("warn,iceoryx2_bb_loggers=error")
+            }),
+        )
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .init();
 }
 
 fn usage(e: impl Into<anyhow::Error>) -> CliError {

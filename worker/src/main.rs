@@ -3,17 +3,10 @@
 use clap::Parser;
 
 fn main() {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
-                tracing_subscriber::EnvFilter::new("warn,iceoryx2_bb_loggers=error")
-            }),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    worker::cli::init_logging();
     let cli = worker::cli::Cli::parse();
     if let Err(e) = worker::cli::run(cli) {
-        eprintln!("error: {:#}", e.error());
+        eprintln!("error: {}", e.message());
         std::process::exit(e.exit_code());
     }
 }

@@ -807,6 +807,18 @@ fn grid(a: GridArgs) -> Result<(), CliError> {
     }
     base.check().map_err(usage)?;
     let settings = worker::cli::eval_settings(&a.solver, &a.sticking, &a.lyapunov)?;
+    if let Some(points) = &a.points {
+        let same = match (std::fs::canonicalize(points), std::fs::canonicalize(&a.out)) {
+            (Ok(p), Ok(o)) => p == o,
+            _ => points == &a.out,
+        };
+        if same {
+            return Err(usage(anyhow!(
+                "-o {} is the --points file itself: the results go to another file",
+                a.out.display()
+            )));
+        }
+    }
     let plan = match &a.points {
         Some(path) => GridPlan::from_csv(path, &base, settings),
         None => {
