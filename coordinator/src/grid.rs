@@ -329,6 +329,8 @@ pub fn lock_path(out: &Path) -> PathBuf {
 
 /// The output CSV: created with its header, or reopened for a rerun.
 pub struct ResultsFile {
+    /// Whether this open created the file (and its settings record).
+    created: bool,
     _lock: crate::lock::OutputLock,
     path: PathBuf,
     file: File,
@@ -468,6 +470,7 @@ impl ResultsFile {
         }
         file.flush().map_err(io(path))?;
         Ok(Self {
+            created: !exists,
             _lock: lock,
             path: path.to_path_buf(),
             file,
@@ -676,7 +679,17 @@ pub fn run_grid_with(
         return Ok(summary);
     }
     let settings = settings_to_wire(&plan.settings);
-    let mut d = Dispatcher::start(ns, cfg)?;
+    let mut d = match Dispatcher::start(ns, cfg) {
+        Ok(d) => d,
+        Err(e) => {
+            // Nothing was evaluated: a file this run created holds only its header.
+            if file.created {
+                let _ = std::fs::remove_file(out);
+                let _ = std::fs::remove_file(settings_path(out));
+            }
+            return Err(e.into());
+        }
+    };
     for &i in &todo {
         d.submit(Job {
             id: i as u64,

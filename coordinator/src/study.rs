@@ -1006,7 +1006,11 @@ fn write_outputs(
         "misclassified_share": out.shares.last().map(|s| s.1),
         "stopped_early": out.stopped_early,
         "paper": problem_to_json(p)["paper"],
-        "reference": reference.map(|r| json!({"path": r.path.display().to_string(), "points": r.x.len()})),
+        // Absolute, as in the journal, whether the study was run or resumed.
+        "reference": reference.map(|r| json!({
+            "path": std::fs::canonicalize(&r.path).unwrap_or_else(|_| r.path.clone()).display().to_string(),
+            "points": r.x.len(),
+        })),
         "hyperparameters": sampler.surrogate().model().map(|m| m.hyperparameters().length_scales().to_vec()),
     });
     write("metrics.json", &format!("{metrics:#}\n"))?;

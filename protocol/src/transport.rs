@@ -72,6 +72,15 @@ pub enum TransportError {
     /// The message could not be encoded.
     #[error(transparent)]
     Encode(#[from] EncodeError),
+    /// Another coordinator already serves this study id in this namespace root.
+    #[error(
+        "study id '{study}' is in use by another coordinator (one coordinator per study id and \
+         --root): give this run another --study"
+    )]
+    StudyInUse {
+        /// The study id.
+        study: String,
+    },
 }
 
 fn iox(what: impl Into<String>) -> impl FnOnce(&dyn std::fmt::Debug) -> TransportError {
@@ -475,7 +484,18 @@ impl CoordinatorBus {
                 "removed stale iceoryx2 resources of dead processes"
             );
         }
-        let results = Receiver::open(&node, &ns.results_service(), Kind::Results)?;
+        // The results channel has one subscriber: ours, or another coordinator's.
+        let results =
+            Receiver::open(&node, &ns.results_service(), Kind::Results).map_err(|e| match e {
+                TransportError::Iceoryx { ref detail, .. }
+                    if detail.contains("ExceedsMaxSupportedSubscribers") =>
+                {
+                    TransportError::StudyInUse {
+                        study: ns.study().to_owned(),
+                    }
+                }
+                other => other,
+            })?;
         Ok(Self {
             ns: ns.clone(),
             node,

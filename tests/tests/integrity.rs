@@ -378,3 +378,76 @@ fn messages_say_each_cause_once_without_colour_codes() {
         "K2\n0.1\n"
     );
 }
+
+/// Item 10: a second coordinator on a study id already in use is told so (not an iceoryx2
+/// error code), and leaves no header-only output behind.
+#[test]
+fn a_study_id_in_use_is_named_and_leaves_nothing() {
+    let s = Study::new("use");
+    let first = grid(&s, "a.csv", 60, &[]).spawn().unwrap();
+    assert!(
+        wait_until(Duration::from_secs(60), || read_csv_len(&s.path("a.csv"))
+            > 0),
+        "the first grid never wrote a row"
+    );
+    let mut second = grid(&s, "b.csv", 4, &["--no-lle"]);
+    let (status, err) = finish(second.spawn().unwrap(), Duration::from_secs(60));
+    assert!(!status.success(), "{err}");
+    assert!(
+        err.contains(&format!(
+            "study id '{}' is in use by another coordinator",
+            s.id
+        )),
+        "{err}"
+    );
+    assert!(!err.contains("ExceedsMaxSupportedSubscribers"), "{err}");
+    assert!(!s.path("b.csv").exists(), "a header-only output was left");
+    let (status, err) = finish(first, Duration::from_secs(600));
+    assert!(status.success(), "{err}");
+}
+
+fn read_csv_len(path: &std::path::Path) -> usize {
+    std::fs::read_to_string(path).map_or(0, |t| t.lines().count().saturating_sub(1))
+}
+
+/// Item 10: metrics.json names its reference set by the same absolute path whether the
+/// study was given it relative to the working directory or resumed from elsewhere.
+#[test]
+fn metrics_name_the_reference_by_its_absolute_path() {
+    let s = Study::new("ref");
+    let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let dir = s.path("study");
+    let out = Command::new(bin("coordinator"))
+        .current_dir(&repo)
+        .args([
+            "run",
+            "--problem",
+            "P1",
+            "--budget",
+            "8",
+            "--workers",
+            "1",
+            "--quiet",
+        ])
+        .args([
+            "--reference",
+            "data/reference/P1-5000-70fde9b480d373e3.csv",
+            "-o",
+        ])
+        .arg(&dir)
+        .args(s.coordinator_args())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("metrics.json")).unwrap()).unwrap();
+    let path = m["reference"]["path"].as_str().unwrap().to_owned();
+    assert!(std::path::Path::new(&path).is_absolute(), "{path}");
+    let want =
+        std::fs::canonicalize(repo.join("data/reference/P1-5000-70fde9b480d373e3.csv")).unwrap();
+    assert_eq!(std::path::PathBuf::from(&path), want);
+}
