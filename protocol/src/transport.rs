@@ -111,12 +111,32 @@ pub fn default_study_id(pid: u32) -> String {
     format!("s{pid}-{t}")
 }
 
-/// Removes what crashed runs with default study ids (`s<pid>-<time>`) left behind: shared
-/// memory and root directories of namespaces whose coordinator process is gone and which are
-/// older than a minute (their workers exit within seconds of the coordinator). Returns the
-/// number of namespaces removed.
+/// The owner file of a study's namespace: `<root_base>/<study>.owner`, locked (an OS file
+/// lock) by the coordinator for as long as it runs.
+pub fn owner_path(root_base: &StdPath, study: &str) -> PathBuf {
+    root_base.join(format!("{study}.owner"))
+}
+
+/// Whether a coordinator holds the owner lock of `study`: `Some(true)` held, `Some(false)`
+/// an owner file nobody holds (its coordinator ended, however it ended), `None` no owner
+/// file. A file lock does not depend on process ids, so a coordinator in another PID
+/// namespace sharing the files counts as alive.
+fn owner_alive(root_base: &StdPath, study: &str) -> Option<bool> {
+    let f = std::fs::File::open(owner_path(root_base, study)).ok()?;
+    match f.try_lock() {
+        Ok(()) => Some(false),
+        Err(std::fs::TryLockError::WouldBlock) => Some(true),
+        Err(std::fs::TryLockError::Error(_)) => None,
+    }
+}
+
+/// Removes what crashed runs left behind: shared memory and root directories of namespaces
+/// older than a minute (their workers exit within seconds of the coordinator) whose
+/// coordinator is gone. A namespace with an owner file is gone when nobody holds its lock
+/// (any study id); one without (older runs) only for default ids (`s<pid>-<time>`) whose
+/// process no longer exists. Returns the number of namespaces removed.
 pub fn remove_orphaned_namespaces(root_base: &StdPath) -> usize {
-    let owner_gone = |study: &str| -> bool {
+    let pid_gone = |study: &str| -> bool {
         let Some(rest) = study.strip_prefix('s') else {
             return false;
         };
@@ -131,6 +151,12 @@ pub fn remove_orphaned_namespaces(root_base: &StdPath) -> usize {
             return false;
         }
         !StdPath::new(&format!("/proc/{pid}")).exists()
+    };
+    let owner_gone = |study: &str| -> bool {
+        match owner_alive(root_base, study) {
+            Some(alive) => !alive,
+            None => pid_gone(study),
+        }
     };
     let old = |p: &StdPath| {
         std::fs::metadata(p)
@@ -155,6 +181,11 @@ pub fn remove_orphaned_namespaces(root_base: &StdPath) -> usize {
     if let Ok(dir) = std::fs::read_dir(root_base) {
         for e in dir.flatten() {
             let study = e.file_name().to_string_lossy().into_owned();
+            // Owner files are not namespaces.
+            let study = match study.strip_suffix(".owner") {
+                Some(s) => s.to_owned(),
+                None => study,
+            };
             if owner_gone(&study) && old(&e.path()) {
                 studies.insert(study);
             }
@@ -163,6 +194,7 @@ pub fn remove_orphaned_namespaces(root_base: &StdPath) -> usize {
     for study in &studies {
         if let Ok(ns) = Namespace::new(study, root_base) {
             ns.remove_leftovers();
+            let _ = std::fs::remove_file(owner_path(root_base, study));
         }
     }
     studies.len()
@@ -233,6 +265,7 @@ impl Namespace {
     /// study may still run.
     pub fn remove_leftovers(&self) {
         let _ = std::fs::remove_dir_all(&self.root);
+        let _ = std::fs::remove_file(owner_path(&self.root_base, &self.study));
         let prefix = Self::prefix_of(&self.study);
         if let Ok(dir) = std::fs::read_dir("/dev/shm") {
             for e in dir.flatten() {
@@ -461,9 +494,37 @@ fn termination(node: &Node<ipc::Service>) -> Wake {
     }
 }
 
+/// Takes the owner lock of `ns` (see [`owner_path`]); another live coordinator of the same
+/// study holds it already.
+fn take_owner(ns: &Namespace) -> Result<std::fs::File, TransportError> {
+    let path = owner_path(ns.root_base(), ns.study());
+    let fail = |e: std::io::Error| TransportError::Iceoryx {
+        what: format!("owner file {}", path.display()),
+        detail: e.to_string(),
+    };
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).map_err(fail)?;
+    }
+    let f = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .map_err(fail)?;
+    match f.try_lock() {
+        Ok(()) => Ok(f),
+        Err(std::fs::TryLockError::WouldBlock) => Err(TransportError::StudyInUse {
+            study: ns.study().to_owned(),
+        }),
+        Err(std::fs::TryLockError::Error(e)) => Err(fail(e)),
+    }
+}
+
 /// The coordinator's end of the bus.
 pub struct CoordinatorBus {
     ns: Namespace,
+    /// The owner lock of the namespace, held for the bus's lifetime.
+    _owner: std::fs::File,
     node: Node<ipc::Service>,
     results: Receiver,
     tasks: Vec<Option<Sender>>,
@@ -475,6 +536,7 @@ impl CoordinatorBus {
     /// namespace.
     pub fn open(ns: &Namespace, max_workers: usize) -> Result<Self, TransportError> {
         let max_workers = max_workers.clamp(1, MAX_WORKERS);
+        let owner = take_owner(ns)?;
         let node = ns.node(COORDINATOR_NODE)?;
         let cleaned = node.try_cleanup_dead_nodes();
         if cleaned.cleanups > 0 || cleaned.failed_cleanups > 0 {
@@ -498,6 +560,7 @@ impl CoordinatorBus {
             })?;
         Ok(Self {
             ns: ns.clone(),
+            _owner: owner,
             node,
             results,
             tasks: (0..max_workers).map(|_| None).collect(),
@@ -709,6 +772,51 @@ mod tests {
         assert!(!shm.exists() && !base.join(study).exists());
         assert!(live.exists(), "a live process's namespace must stay");
         std::fs::remove_file(&live).unwrap();
+        let _ = std::fs::remove_dir_all(&base);
+    }
+
+    /// Liveness by the owner lock, not by PID: a namespace whose owner lock is held stays even
+    /// if its id names a dead PID (a coordinator in another PID namespace); a custom study id
+    /// whose owner file nobody holds (a SIGKILLed coordinator) is removed.
+    #[test]
+    fn owner_locks_decide_which_namespaces_are_orphaned() {
+        let base = tempdir().join("owners");
+        std::fs::create_dir_all(&base).unwrap();
+        let old = std::time::SystemTime::now() - Duration::from_secs(3600);
+        let shm = |study: &str| {
+            let p = std::path::PathBuf::from(format!("/dev/shm/ss_{study}_test_leftover"));
+            std::fs::File::create(&p)
+                .unwrap()
+                .set_modified(old)
+                .unwrap();
+            p
+        };
+        let pid = std::process::id();
+        // Held by a live coordinator: an id whose PID is dead, and a custom id.
+        let held = [format!("s999999998-{pid}"), format!("mine{pid}")];
+        let mut locks = Vec::new();
+        let mut kept = Vec::new();
+        for s in &held {
+            let f = std::fs::File::create(owner_path(&base, s)).unwrap();
+            f.try_lock().unwrap();
+            locks.push(f);
+            kept.push(shm(s));
+        }
+        // A custom id whose coordinator was killed: its owner file is not held.
+        let dead = format!("crashed{pid}");
+        std::fs::File::create(owner_path(&base, &dead))
+            .unwrap()
+            .set_modified(old)
+            .unwrap();
+        let gone = shm(&dead);
+        assert!(remove_orphaned_namespaces(&base) >= 1);
+        assert!(!gone.exists(), "an orphaned custom namespace must go");
+        assert!(!owner_path(&base, &dead).exists());
+        for p in &kept {
+            assert!(p.exists(), "{} belongs to a live coordinator", p.display());
+            std::fs::remove_file(p).unwrap();
+        }
+        drop(locks);
         let _ = std::fs::remove_dir_all(&base);
     }
 
