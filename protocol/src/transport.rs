@@ -260,6 +260,11 @@ impl Namespace {
         &self.config
     }
 
+    /// Whether a coordinator holds this namespace's owner lock (`None`: no owner file).
+    pub fn owner_alive(&self) -> Option<bool> {
+        owner_alive(&self.root_base, &self.study)
+    }
+
     /// Removes what the namespace leaves behind once every process of the study has ended:
     /// its root directory and its shared-memory files. Never call it while a process of the
     /// study may still run.

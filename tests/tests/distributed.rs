@@ -299,10 +299,22 @@ fn worker_exits_cleanly_on_sigterm() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
+    assert!(
+        wait_until(Duration::from_secs(10), || !study
+            .shm_leftovers()
+            .is_empty()),
+        "the worker never opened its ports"
+    );
     std::thread::sleep(Duration::from_millis(400));
     signal(w.id(), "TERM");
-    let (status, _) = finish(w, Duration::from_secs(2));
+    let (status, _) = finish(w, Duration::from_secs(5));
     assert!(status.success(), "exit status {status}");
+    // The namespace's last process leaves nothing behind (issue 14, item 4).
+    assert!(
+        study.shm_leftovers().is_empty(),
+        "{:?}",
+        study.shm_leftovers()
+    );
 }
 
 #[test]

@@ -77,9 +77,30 @@ struct Counters {
     completed: AtomicU64,
 }
 
-/// Runs the worker until it has a reason to stop.
+/// Runs the worker until it has a reason to stop. A worker that was the namespace's last
+/// process (no live node, no coordinator holding the owner lock) removes the namespace's
+/// files on its way out, as a coordinator does at its end.
 pub fn serve(opts: &ServeOptions) -> Result<ExitReason, ServeError> {
     let ns = Namespace::new(&opts.study, &opts.root)?;
+    let reason = serve_in(opts, &ns);
+    // The evaluation thread's node goes a moment after the loop's.
+    let deadline = Instant::now() + Duration::from_secs(1);
+    let mut last = true;
+    while Instant::now() < deadline {
+        last = !ns.nodes().iter().any(|(_, alive)| *alive);
+        if last {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    if last && ns.owner_alive() != Some(true) {
+        ns.remove_leftovers();
+    }
+    reason
+}
+
+fn serve_in(opts: &ServeOptions, ns: &Namespace) -> Result<ExitReason, ServeError> {
+    let ns = ns.clone();
     let bus = WorkerBus::open(&ns, opts.index)?;
     let counters = Arc::new(Counters::default());
     let tasks = spawn_evaluator(&ns, opts.index, counters.clone())?;
