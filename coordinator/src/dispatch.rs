@@ -752,10 +752,17 @@ impl Dispatcher {
             let _ = c.wait();
         }
         let ns = self.bus.namespace().clone();
-        let external = ns
-            .nodes()
-            .iter()
-            .any(|(n, a)| *a && n.starts_with("worker-"));
+        // Workers started separately were asked to leave too: give them the same grace.
+        let external_alive = || {
+            ns.nodes()
+                .iter()
+                .any(|(n, a)| *a && n.starts_with("worker-"))
+        };
+        let deadline = Instant::now() + grace;
+        while external_alive() && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let external = external_alive();
         // Our node and ports go with `self`; only then may the namespace's files go.
         drop(self);
         if !external {

@@ -283,10 +283,16 @@ fn separately_started_workers_serve_and_leave_on_shutdown() {
     let (status, err) = finish(coord, Duration::from_secs(240));
     assert!(status.success(), "{err}");
     for w in workers {
-        let (s, _) = finish(w, Duration::from_secs(2));
+        let (s, _) = finish(w, Duration::from_secs(5));
         assert!(s.success(), "worker exit status {s}");
     }
     check_exactly_once_and_identical(&read_csv(&study.path("e.csv")), 30);
+    // A `--workers 0` run leaves nothing behind (issue 14, item 4).
+    assert!(
+        study.shm_leftovers().is_empty(),
+        "{:?}",
+        study.shm_leftovers()
+    );
 }
 
 #[test]

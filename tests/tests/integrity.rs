@@ -451,3 +451,66 @@ fn metrics_name_the_reference_by_its_absolute_path() {
         std::fs::canonicalize(repo.join("data/reference/P1-5000-70fde9b480d373e3.csv")).unwrap();
     assert_eq!(std::path::PathBuf::from(&path), want);
 }
+
+/// Item 9: a corrupt cached reference set (a point duplicated) is never scored: with no
+/// sound copy to fall back on, the study is refused naming the file, which is left as it
+/// was.
+#[test]
+fn a_corrupt_cached_reference_is_refused() {
+    let s = Study::new("crp");
+    let cache = s.path("cache");
+    let out = Command::new(bin("coordinator"))
+        .args([
+            "reference",
+            "--problem",
+            "P1",
+            "--size",
+            "4",
+            "--quiet",
+            "--cache",
+        ])
+        .arg(&cache)
+        .args(s.coordinator_args())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_dir(&cache)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| p.extension().is_some_and(|x| x == "csv"))
+        .expect("the cached reference CSV");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines: Vec<&str> = text.lines().collect();
+    lines[2] = lines[1]; // the first row's point twice, another point gone
+    let corrupt = lines.join("\n") + "\n";
+    std::fs::write(&csv, &corrupt).unwrap();
+    let out = Command::new(bin("coordinator"))
+        .args([
+            "run",
+            "--problem",
+            "P1",
+            "--budget",
+            "6",
+            "--reference-size",
+            "4",
+        ])
+        .args(["--quiet", "--workers", "1", "--cache"])
+        .arg(&cache)
+        .arg("-o")
+        .arg(s.path("study"))
+        .args(s.coordinator_args())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("appears twice (lines 2 and 3)") && err.contains("remove the file"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read_to_string(&csv).unwrap(), corrupt);
+}
