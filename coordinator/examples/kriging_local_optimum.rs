@@ -16,13 +16,12 @@ use coordinator::problem::preset;
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let p = preset("P0")?;
     let (lo, hi) = (p.lower(), p.upper());
-    let reference = coordinator::reference::find(
+    let reference = coordinator::reference::find_checked(
         &coordinator::reference::default_cache(),
         &p,
         p.reference_size,
-    )
+    )?
     .ok_or("no P0 reference set (data/reference or the cache)")?;
-    let reference = coordinator::reference::load(&reference, &p)?;
     let dom = Domain::new(&lo, &hi)?;
     let cfg = KrigingConfig::default().validate()?;
     let sample = |n: usize| -> Result<(Vec<f64>, Vec<f64>), Box<dyn std::error::Error>> {

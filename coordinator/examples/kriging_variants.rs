@@ -30,13 +30,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     std::fs::create_dir_all(&out)?;
     let p = preset("P0")?;
     let (lo, hi) = (p.lower(), p.upper());
-    let reference = coordinator::reference::find(
+    let reference = coordinator::reference::find_checked(
         &coordinator::reference::default_cache(),
         &p,
         p.reference_size,
-    )
+    )?
     .ok_or("no P0 reference set (data/reference or the cache)")?;
-    let reference = coordinator::reference::load(&reference, &p)?;
     let dom = Domain::new(&lo, &hi)?;
     // The reference set for the peers too.
     let mut f = std::fs::File::create(out.join("reference.csv"))?;

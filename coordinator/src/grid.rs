@@ -313,18 +313,21 @@ fn differences(old: &serde_json::Value, new: &serde_json::Value, at: &str, out: 
     }
 }
 
+/// `out` with `suffix` appended to its file name (the files kept beside a grid output).
+fn beside(out: &Path, suffix: &str) -> PathBuf {
+    let mut s = out.as_os_str().to_owned();
+    s.push(suffix);
+    PathBuf::from(s)
+}
+
 /// The settings record's path beside a grid output.
 pub fn settings_path(out: &Path) -> PathBuf {
-    let mut s = out.as_os_str().to_owned();
-    s.push(".settings.json");
-    PathBuf::from(s)
+    beside(out, ".settings.json")
 }
 
 /// The lock file's path beside a grid output.
 pub fn lock_path(out: &Path) -> PathBuf {
-    let mut s = out.as_os_str().to_owned();
-    s.push(".lock");
-    PathBuf::from(s)
+    beside(out, ".lock")
 }
 
 /// The output CSV: created with its header, or reopened for a rerun.
@@ -438,9 +441,7 @@ impl ResultsFile {
             }
             drop(reader);
             if dropped > 0 {
-                let mut tmp_name = path.as_os_str().to_owned();
-                tmp_name.push(".retry.tmp");
-                let tmp = PathBuf::from(tmp_name);
+                let tmp = beside(path, ".retry.tmp");
                 let mut text = kept_lines.join("\n");
                 text.push('\n');
                 {

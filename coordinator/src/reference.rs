@@ -62,17 +62,6 @@ pub fn shipped_dir() -> PathBuf {
     PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../data/reference"))
 }
 
-/// Finds a complete reference set for `problem` with `size` points: in the cache, then
-/// among the shipped ones. The file name carries the hash of the settings, so a match is
-/// a reference computed with exactly these settings.
-pub fn find(cache: &Path, problem: &Problem, size: usize) -> Option<PathBuf> {
-    let name = cached_path(cache, problem, size);
-    let shipped = shipped_dir().join(name.file_name()?);
-    [name, shipped]
-        .into_iter()
-        .find(|p| std::fs::read_to_string(p).is_ok_and(|t| t.lines().count() > size))
-}
-
 /// The reference set of `problem` with `size` points: the cached copy if it is complete and
 /// sound, else the shipped one (`data/reference`), each checked by [`load`] and for exactly
 /// the ids `0..size`. A corrupt cached copy is reported and passed over for a sound shipped
@@ -90,11 +79,18 @@ pub fn find_checked(
         .unwrap_or_default();
     let mut corrupt = None;
     for path in [cached, shipped] {
-        let complete = std::fs::read_to_string(&path).is_ok_and(|t| t.lines().count() > size);
-        if !complete {
+        let Ok(text) = std::fs::read_to_string(&path) else {
+            continue;
+        };
+        if text.lines().count() <= size {
             continue;
         }
-        match load(&path, problem).and_then(|r| check_ids(r, &path, size)) {
+        let rows = text
+            .lines()
+            .skip(1)
+            .filter(|l| !l.trim().is_empty())
+            .count();
+        match load(&path, problem).and_then(|r| check_rows(r, &path, rows, size)) {
             Ok(r) => return Ok(Some(r)),
             Err(e) => {
                 tracing::warn!("{e}; not used");
@@ -112,17 +108,14 @@ pub fn find_checked(
     }
 }
 
-/// Checks that a loaded set and its failed rows cover exactly the ids `0..size`.
-fn check_ids(r: ReferenceSet, path: &Path, size: usize) -> Result<ReferenceSet, ReferenceError> {
-    let text = std::fs::read_to_string(path).map_err(|e| ReferenceError::Invalid {
-        path: path.to_path_buf(),
-        detail: e.to_string(),
-    })?;
-    let rows = text
-        .lines()
-        .skip(1)
-        .filter(|l| !l.trim().is_empty())
-        .count();
+/// Checks that a loaded set (whose file has `rows` data rows, ok and failed, ids distinct
+/// by [`load`]) has exactly `size` points.
+fn check_rows(
+    r: ReferenceSet,
+    path: &Path,
+    rows: usize,
+    size: usize,
+) -> Result<ReferenceSet, ReferenceError> {
     if rows != size {
         return Err(ReferenceError::Invalid {
             path: path.to_path_buf(),

@@ -5,7 +5,8 @@ use std::collections::HashSet;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 use stickslip_tests::{
-    alive, bin, children_of, kill_children_at_progress, read_csv, signal, wait_until, Row, Study,
+    alive, bin, children_of, finish, kill_children_at_progress, read_csv, signal, wait_until, Row,
+    Study,
 };
 use worker::eval::{evaluate, EvalSettings};
 use worker::params::{ParamName, RawParams};
@@ -35,27 +36,6 @@ fn grid_cmd(study: &Study, out: &str, n: usize, workers: usize, extra: &[&str]) 
         .stdout(Stdio::null())
         .stderr(Stdio::piped());
     c
-}
-
-/// Waits for a child with a hard limit, killing it if it overruns.
-fn finish(mut child: Child, limit: Duration) -> (std::process::ExitStatus, String) {
-    let end = Instant::now() + limit;
-    loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            let mut err = String::new();
-            if let Some(mut e) = child.stderr.take() {
-                use std::io::Read;
-                let _ = e.read_to_string(&mut err);
-            }
-            return (status, err);
-        }
-        if Instant::now() > end {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("process exceeded {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
 }
 
 /// The grid's points, computed independently of the coordinator.

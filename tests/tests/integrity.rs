@@ -3,9 +3,9 @@
 //! instead of doubling them. Each test checks the command, its exit code, its message and
 //! that no file changed.
 
-use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
-use stickslip_tests::{bin, read_csv, wait_until, Study};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+use stickslip_tests::{bin, finish, read_csv, wait_until, Study};
 
 /// A quick sticking-time grid (no LLE) into `out` with extra arguments.
 fn grid(study: &Study, out: &str, n: usize, extra: &[&str]) -> Command {
@@ -21,27 +21,6 @@ fn grid(study: &Study, out: &str, n: usize, extra: &[&str]) -> Command {
         .stdout(Stdio::null())
         .stderr(Stdio::piped());
     c
-}
-
-/// Waits for a child with a hard limit, killing it if it overruns; status and stderr.
-fn finish(mut child: Child, limit: Duration) -> (std::process::ExitStatus, String) {
-    let end = Instant::now() + limit;
-    loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            let mut err = String::new();
-            if let Some(mut e) = child.stderr.take() {
-                use std::io::Read;
-                let _ = e.read_to_string(&mut err);
-            }
-            return (status, err);
-        }
-        if Instant::now() > end {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("process exceeded {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
 }
 
 /// Item 1: a grid rerun with another fixed parameter or other evaluation settings is

@@ -89,15 +89,14 @@ impl Workspace {
         }
     }
 
-    /// Evaluates the objective at log length-scales `theta` (followed by `ln τ²` when the
-    /// nugget is [`Nugget::Estimated`]); with `grad`, also its gradient.
-    pub(crate) fn evaluate(
+    /// Counts an evaluation, fills `R` at `theta` (log length-scales, then `ln τ²` for an
+    /// estimated nugget) and factors `R̃ = R + τ²I` into `l`; returns `τ²`.
+    fn factorise(
         &mut self,
         kernel: Kernel,
         theta: &[f64],
         nugget: Nugget,
-        grad: Option<&mut [f64]>,
-    ) -> Result<LikelihoodValue, KrigingError> {
+    ) -> Result<f64, KrigingError> {
         let (n, d) = (self.n, self.d);
         self.evaluations += 1;
         let (theta, nugget) = match nugget {
@@ -109,9 +108,33 @@ impl Workspace {
         let ls: Vec<f64> = theta.iter().map(|t| t.exp()).collect();
         kernel.inverse_scales(&ls, &mut self.q);
         fill_correlation(&self.x, n, d, kernel, &self.q, &mut self.r);
-        let tau2 = self
-            .fac
-            .factor_with_nugget(&self.r, n, &mut self.l, n, nugget)?;
+        self.fac
+            .factor_with_nugget(&self.r, n, &mut self.l, n, nugget)
+    }
+
+    /// `rinv ← R̃⁻¹ = L⁻ᵀ L⁻¹` from the current factor. (A strided transposed view fed to
+    /// `gemm` read out of bounds in nalgebra's small-matrix fallback, found by valgrind: use
+    /// `gemm_tr` instead.)
+    fn fill_inverse(&mut self) {
+        let n = self.n;
+        let linv = lower_inverse(&self.l, n, n);
+        if self.rinv.shape() != (n, n) {
+            self.rinv = DMatrix::zeros(n, n);
+        }
+        self.rinv.gemm_tr(1.0, &linv, &linv, 0.0);
+    }
+
+    /// Evaluates the objective at log length-scales `theta` (followed by `ln τ²` when the
+    /// nugget is [`Nugget::Estimated`]); with `grad`, also its gradient.
+    pub(crate) fn evaluate(
+        &mut self,
+        kernel: Kernel,
+        theta: &[f64],
+        nugget: Nugget,
+        grad: Option<&mut [f64]>,
+    ) -> Result<LikelihoodValue, KrigingError> {
+        let (n, d) = (self.n, self.d);
+        let tau2 = self.factorise(kernel, theta, nugget)?;
         // GLS with a = L⁻¹1, b = L⁻¹y, residual e = b − μ̂a = L⁻¹(y − μ̂1).
         self.a.iter_mut().for_each(|v| *v = 1.0);
         solve_lower(&self.l, n, n, &mut self.a);
@@ -148,13 +171,7 @@ impl Workspace {
         // α = R̃⁻¹(y − μ̂1) = L⁻ᵀ e.
         let mut alpha = self.e.clone();
         solve_lower_t(&self.l, n, n, &mut alpha);
-        let linv = lower_inverse(&self.l, n, n);
-        if self.rinv.shape() != (n, n) {
-            self.rinv = DMatrix::zeros(n, n);
-        }
-        // R̃⁻¹ = L⁻ᵀ L⁻¹. (A strided transposed view fed to `gemm` read out of bounds in
-        // nalgebra's small-matrix fallback, found by valgrind: use `gemm_tr` instead.)
-        self.rinv.gemm_tr(1.0, &linv, &linv, 0.0);
+        self.fill_inverse();
         let inv_s2 = 1.0 / sigma2.max(f64::MIN_POSITIVE);
         let rinv = self.rinv.as_slice();
         let rule = self.fac.rule_active;
@@ -208,24 +225,8 @@ impl Workspace {
         grad: Option<&mut [f64]>,
     ) -> Result<f64, KrigingError> {
         let (n, d) = (self.n, self.d);
-        self.evaluations += 1;
-        let (theta, nugget) = match nugget {
-            Nugget::Estimated { .. } if theta.len() == d + 1 => {
-                (&theta[..d], Nugget::Fixed(theta[d].exp()))
-            }
-            _ => (theta, nugget),
-        };
-        let ls: Vec<f64> = theta.iter().map(|t| t.exp()).collect();
-        kernel.inverse_scales(&ls, &mut self.q);
-        fill_correlation(&self.x, n, d, kernel, &self.q, &mut self.r);
-        let tau2 = self
-            .fac
-            .factor_with_nugget(&self.r, n, &mut self.l, n, nugget)?;
-        let linv = lower_inverse(&self.l, n, n);
-        if self.rinv.shape() != (n, n) {
-            self.rinv = DMatrix::zeros(n, n);
-        }
-        self.rinv.gemm_tr(1.0, &linv, &linv, 0.0);
+        let tau2 = self.factorise(kernel, theta, nugget)?;
+        self.fill_inverse();
         // Q = R̃⁻¹ − c cᵀ / s with c = R̃⁻¹1, s = 1ᵀR̃⁻¹1.
         let c: Vec<f64> = (0..n).map(|i| self.rinv.column(i).sum()).collect();
         let s: f64 = c.iter().sum();
