@@ -1,10 +1,11 @@
-//! The worker process: receives tasks over the bus, evaluates them on a second thread, and
-//! sends results, hellos and heartbeats back; exits on a shutdown message, on SIGTERM or
-//! SIGINT, and soon after the coordinator dies.
+//! The worker process: receives tasks over the bus (iceoryx2 on the coordinator's host, or
+//! zenoh from another host), evaluates them on a second thread, and sends results, hellos and
+//! heartbeats back; exits on a shutdown message, on SIGTERM or SIGINT, and soon after the
+//! coordinator dies.
 
 use crate::wire::run_task;
 use protocol::messages::{Capabilities, Heartbeat, Hello, Message, Task};
-use protocol::transport::{Namespace, ResultSender, TransportError, Wake, WorkerBus};
+use protocol::transport::{Namespace, RemoteOptions, ResultLink, TransportError, Wake, WorkerBus};
 use protocol::PROTOCOL_VERSION;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
@@ -29,6 +30,9 @@ pub struct ServeOptions {
     pub connect_timeout: Duration,
     /// Tasks accepted in the buffer at once (announced to the coordinator).
     pub max_in_flight: u32,
+    /// Join a coordinator on another host over zenoh instead of the local iceoryx2
+    /// namespace (`index` and `root` are then unused: the coordinator assigns the index).
+    pub connect: Option<RemoteOptions>,
 }
 
 impl ServeOptions {
@@ -42,6 +46,7 @@ impl ServeOptions {
             heartbeat: Duration::from_millis(200),
             connect_timeout: Duration::from_secs(60),
             max_in_flight: 2,
+            connect: None,
         }
     }
 }
@@ -81,8 +86,14 @@ struct Counters {
 /// process (no live node, no coordinator holding the owner lock) removes the namespace's
 /// files on its way out, as a coordinator does at its end.
 pub fn serve(opts: &ServeOptions) -> Result<ExitReason, ServeError> {
+    if let Some(remote) = &opts.connect {
+        let bus = WorkerBus::connect(remote, &opts.study, opts.connect_timeout)?;
+        return serve_on(opts, bus);
+    }
     let ns = Namespace::new(&opts.study, &opts.root)?;
-    let reason = serve_in(opts, &ns);
+    let reason = WorkerBus::open(&ns, opts.index)
+        .map_err(ServeError::from)
+        .and_then(|bus| serve_on(opts, bus));
     // The evaluation thread's node goes a moment after the loop's.
     let deadline = Instant::now() + Duration::from_secs(1);
     let mut last = true;
@@ -99,11 +110,9 @@ pub fn serve(opts: &ServeOptions) -> Result<ExitReason, ServeError> {
     reason
 }
 
-fn serve_in(opts: &ServeOptions, ns: &Namespace) -> Result<ExitReason, ServeError> {
-    let ns = ns.clone();
-    let bus = WorkerBus::open(&ns, opts.index)?;
+fn serve_on(opts: &ServeOptions, bus: WorkerBus) -> Result<ExitReason, ServeError> {
     let counters = Arc::new(Counters::default());
-    let tasks = spawn_evaluator(&ns, opts.index, counters.clone())?;
+    let tasks = spawn_evaluator(bus.result_link(), opts.index, counters.clone())?;
     let hello = Message::Hello(Hello {
         worker_id: opts.index,
         pid: std::process::id(),
@@ -116,19 +125,16 @@ fn serve_in(opts: &ServeOptions, ns: &Namespace) -> Result<ExitReason, ServeErro
     });
     // All ports exist now: announce.
     bus.send(&hello)?;
-    tracing::info!(
-        worker = opts.index,
-        pid = std::process::id(),
-        "worker ready"
-    );
+    tracing::info!(worker = %bus.label(), pid = std::process::id(), "worker ready");
 
     let started = Instant::now();
     let mut heard_from_coordinator = false;
     let mut seen_coordinator = false;
+    let mut warned_unheard = false;
     let mut last_beat = Instant::now();
     loop {
         if bus.wait(opts.heartbeat)? == Wake::Terminate {
-            return Ok(ExitReason::Terminated);
+            return Ok(done(&counters, ExitReason::Terminated));
         }
         let mut shutdown = false;
         bus.drain(|frame| match frame {
@@ -141,10 +147,10 @@ fn serve_in(opts: &ServeOptions, ns: &Namespace) -> Result<ExitReason, ServeErro
             }
             Ok(Message::Shutdown) => shutdown = true,
             Ok(other) => tracing::warn!(?other, "unexpected message on the task channel"),
-            Err(e) => tracing::error!(worker = opts.index, "rejected frame: {e}"),
+            Err(e) => tracing::error!(worker = %bus.label(), "rejected frame: {e}"),
         })?;
         if shutdown {
-            return Ok(ExitReason::Shutdown);
+            return Ok(done(&counters, ExitReason::Shutdown));
         }
         if last_beat.elapsed() >= opts.heartbeat {
             last_beat = Instant::now();
@@ -162,35 +168,57 @@ fn serve_in(opts: &ServeOptions, ns: &Namespace) -> Result<ExitReason, ServeErro
             bus.send(&msg)?;
             if let Some(pid) = opts.coordinator_pid {
                 if std::os::unix::process::parent_id() != pid {
-                    return Ok(ExitReason::CoordinatorGone);
+                    return Ok(done(&counters, ExitReason::CoordinatorGone));
                 }
             }
             let alive = bus.coordinator_alive();
             if alive {
                 seen_coordinator = true;
+                if !heard_from_coordinator
+                    && !warned_unheard
+                    && started.elapsed() > opts.connect_timeout
+                {
+                    // Normal when the study has no work for us; a refused token looks the
+                    // same from here (the coordinator says nothing to a refused session).
+                    warned_unheard = true;
+                    tracing::warn!(
+                        worker = %bus.label(),
+                        "no task from the coordinator yet: if it has work, check --token and \
+                         --study"
+                    );
+                }
             } else if seen_coordinator {
-                return Ok(ExitReason::CoordinatorGone);
+                return Ok(done(&counters, ExitReason::CoordinatorGone));
             } else if started.elapsed() > opts.connect_timeout {
-                return Ok(ExitReason::NeverConnected);
+                return Ok(done(&counters, ExitReason::NeverConnected));
             }
         }
     }
 }
 
+/// Logs why the worker stops and how much it evaluated.
+fn done(counters: &Counters, reason: ExitReason) -> ExitReason {
+    tracing::info!(
+        ?reason,
+        completed = counters.completed.load(Ordering::SeqCst),
+        "worker stops"
+    );
+    reason
+}
+
 /// Starts the evaluation thread, which owns its own results publisher; returns once that
 /// publisher exists.
 fn spawn_evaluator(
-    ns: &Namespace,
+    link: ResultLink,
     index: u32,
     counters: Arc<Counters>,
 ) -> Result<mpsc::Sender<Task>, ServeError> {
     let (task_tx, task_rx) = mpsc::channel::<Task>();
     let (ready_tx, ready_rx) = mpsc::channel::<Result<(), String>>();
-    let ns = ns.clone();
     std::thread::Builder::new()
         .name(format!("eval-{index}"))
         .spawn(move || {
-            let sender = match ResultSender::open(&ns, index) {
+            let sender = match link.open() {
                 Ok(s) => {
                     let _ = ready_tx.send(Ok(()));
                     s

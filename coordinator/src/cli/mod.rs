@@ -151,9 +151,19 @@ pub struct FeedbackArgs {
 #[derive(Debug, Clone, Args)]
 pub struct RunArgs {
     /// Local worker processes to spawn [default: the number of cores]; 0 evaluates with
-    /// workers started separately (`worker serve --study ID --index I`).
+    /// workers started separately (`worker serve --study ID --index I`, or with --listen
+    /// `worker serve --connect ...` on other hosts).
     #[arg(long)]
     workers: Option<usize>,
+    /// Also accept workers from other hosts at this zenoh endpoint, `tcp/ADDR:PORT` (they
+    /// join with `worker serve --connect tcp/THIS-HOST:PORT --token ... --study ID`); needs a
+    /// build with the feature `zenoh`.
+    #[arg(long, value_name = "tcp/ADDR:PORT", requires = "token")]
+    listen: Option<String>,
+    /// The shared secret remote workers must present with --listen; frames without it are
+    /// refused and logged.
+    #[arg(long, env = "STICKSLIP_TOKEN", hide_env_values = true)]
+    token: Option<String>,
     /// Study id: the iceoryx2 namespace [default: a fresh one per run].
     #[arg(long)]
     study: Option<String>,
@@ -212,6 +222,14 @@ impl RunArgs {
             return Err(usage(anyhow!("--max-attempts must be at least 1")));
         }
         let mut cfg = DispatchConfig::new(spawn, bin);
+        if let Some(endpoint) = &self.listen {
+            if !protocol::transport::remote::AVAILABLE {
+                return Err(usage(protocol::transport::TransportError::NoZenoh));
+            }
+            let token = self.token.as_deref().unwrap_or_default();
+            cfg.listen =
+                Some(protocol::transport::RemoteOptions::new(endpoint, token).map_err(usage)?);
+        }
         if self.max_in_flight == 0 || self.max_in_flight >= protocol::transport::TASK_BUFFER {
             return Err(usage(anyhow!(
                 "--max-in-flight must lie in [1, {}]",

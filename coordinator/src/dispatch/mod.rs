@@ -2,11 +2,14 @@
 //!
 //! [`Ledger`] is the pure bookkeeping — which worker holds which task, attempts, strikes,
 //! timeouts, duplicate and stale results — and is unit-tested without processes.
-//! [`Dispatcher`] drives it: it spawns and respawns local workers, talks over the bus, reaps
-//! children, watches heartbeats and iceoryx2 node liveness, and kills hung workers.
+//! [`Dispatcher`] drives it: it spawns and respawns local workers, talks over the bus (to local
+//! and, when listening, remote workers alike), reaps children, watches heartbeats and the
+//! liveness the bus reports (iceoryx2 nodes, zenoh connections), and kills hung workers.
 
 use protocol::messages::{Message, Outcome};
-use protocol::transport::{CoordinatorBus, Namespace, TransportError, Wake};
+use protocol::transport::{
+    CoordinatorBus, FrameError, Namespace, RemoteOptions, TransportError, Wake,
+};
 use protocol::PROTOCOL_VERSION;
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -32,6 +35,8 @@ pub struct DispatchConfig {
     pub worker_heartbeat: Duration,
     /// Respawns allowed in total before the dispatcher stops replacing dead workers.
     pub max_respawns: usize,
+    /// Also accept workers on other hosts at this zenoh endpoint.
+    pub listen: Option<RemoteOptions>,
 }
 
 impl DispatchConfig {
@@ -44,6 +49,7 @@ impl DispatchConfig {
             tick: Duration::from_millis(100),
             worker_heartbeat: Duration::from_millis(200),
             max_respawns: 50 + 20 * spawn,
+            listen: None,
         }
     }
 }
@@ -102,7 +108,8 @@ pub struct Dispatcher {
 impl Dispatcher {
     /// Opens the bus (cleaning stale resources of crashed runs) and spawns the local workers.
     pub fn start(ns: &Namespace, cfg: DispatchConfig) -> Result<Self, DispatchError> {
-        let bus = CoordinatorBus::open(ns, protocol::transport::MAX_WORKERS)?;
+        let bus =
+            CoordinatorBus::open_with(ns, protocol::transport::MAX_WORKERS, cfg.listen.as_ref())?;
         let mut d = Self {
             bus,
             ledger: Ledger::new(cfg.limits),
@@ -242,6 +249,11 @@ impl Dispatcher {
                     self.rejected_frames += 1;
                     tracing::error!(?other, "unexpected message on the results channel");
                 }
+                Err(FrameError::Refused(why)) => {
+                    // The bus logs the first refusal of each session; the rest only count.
+                    self.rejected_frames += 1;
+                    tracing::debug!("refused frame: {why}");
+                }
                 Err(e) => {
                     self.rejected_frames += 1;
                     tracing::error!("rejected frame on the results channel: {e}");
@@ -278,25 +290,17 @@ impl Dispatcher {
             self.children.remove(w);
             self.ledger.worker_died(*w);
         }
-        // 2. Node liveness of workers started separately (listing nodes reads the
-        // namespace's directories: only when there are such workers).
+        // 2. Liveness of workers started separately, as the bus knows it (a dead iceoryx2
+        // node, a lost zenoh connection).
         let external: Vec<u32> = self
             .ledger
             .ready_workers()
             .into_iter()
             .filter(|w| !self.children.contains_key(w))
             .collect();
-        let nodes = if external.is_empty() {
-            Vec::new()
-        } else {
-            self.bus.namespace().nodes()
-        };
-        for w in external {
-            let name = format!("worker-{w}");
-            let alive = nodes.iter().any(|(n, a)| *a && *n == name);
-            let dead = nodes.iter().any(|(n, a)| !*a && *n == name);
-            if dead && !alive {
-                tracing::warn!(worker = w, "worker node is dead");
+        for w in self.bus.gone(&external) {
+            if self.ledger.is_alive(w) {
+                tracing::warn!(worker = w, "worker is gone");
                 self.ledger.worker_died(w);
             }
         }
@@ -342,8 +346,11 @@ impl Dispatcher {
     /// Asks every worker to stop, waits up to `grace` for spawned ones, kills stragglers,
     /// and removes the namespace's files once no process of ours is left.
     pub fn shutdown(mut self, grace: Duration) {
-        let ready = self.ledger.ready_workers();
-        for w in 0..(self.cfg.spawn as u32).max(ready.iter().max().map_or(0, |m| m + 1)) {
+        let mut told = self.ledger.ready_workers();
+        told.extend(0..self.cfg.spawn as u32);
+        told.sort_unstable();
+        told.dedup();
+        for w in told {
             let _ = self.bus.send(w, &Message::Shutdown);
         }
         let deadline = Instant::now() + grace;

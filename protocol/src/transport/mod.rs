@@ -1,6 +1,8 @@
-//! The message bus over iceoryx2 0.10 shared memory. Everything iceoryx2-specific lives in
-//! this module, so another transport (a network one) can replace it without touching the
-//! samplers or the physics.
+//! The message bus: iceoryx2 0.10 shared memory on one host (the default, zero-copy), and,
+//! with the crate feature `zenoh`, the same frames over TCP for workers on other hosts
+//! ([`remote`]). The dispatcher and the worker see only [`CoordinatorBus`], [`WorkerBus`] and
+//! [`ResultSender`]: the same messages, codec and version checks whichever backend carries
+//! them.
 //!
 //! Layout of a study's namespace (own `global.prefix` and root path, so studies and tests
 //! never see each other):
@@ -20,6 +22,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+pub use remote::{RemoteOptions, REMOTE_BASE};
 use std::path::{Path as StdPath, PathBuf};
 use std::time::Duration;
 
@@ -72,6 +75,31 @@ pub enum TransportError {
     /// The message could not be encoded.
     #[error(transparent)]
     Encode(#[from] EncodeError),
+    /// zenoh refused an operation.
+    #[error("zenoh: {what}: {detail}")]
+    Zenoh {
+        /// What was attempted.
+        what: String,
+        /// zenoh's error.
+        detail: String,
+    },
+    /// A malformed `--listen` / `--connect` endpoint.
+    #[error("invalid endpoint '{endpoint}': {why}")]
+    Endpoint {
+        /// The endpoint given.
+        endpoint: String,
+        /// What is wrong with it.
+        why: String,
+    },
+    /// An empty or overlong token.
+    #[error("the token must be 1-{} bytes", remote::MAX_TOKEN)]
+    Token,
+    /// The build has no zenoh transport.
+    #[error(
+        "this build has no network transport: rebuild with `cargo build --release --features \
+         stickslip-coordinator/zenoh` (see the README, \"Past one machine\")"
+    )]
+    NoZenoh,
     /// Another coordinator already serves this study id in this namespace root.
     #[error(
         "study id '{study}' is in use by another coordinator (one coordinator per study id and \
@@ -98,6 +126,58 @@ macro_rules! try_iox {
 }
 
 mod namespace;
+pub mod remote;
+
+/// Why a received frame was not handed over as a message.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FrameError {
+    /// Not a valid frame of our protocol version.
+    #[error(transparent)]
+    Decode(#[from] DecodeError),
+    /// Refused before decoding (a wrong or missing token, or no hello first).
+    #[error("refused: {0}")]
+    Refused(String),
+}
+
+/// Whether SIGTERM or SIGINT arrived (the flag iceoryx2's nodes read; for a worker that has
+/// no node).
+#[cfg_attr(not(feature = "zenoh"), allow(dead_code))]
+fn termination_requested() -> bool {
+    iceoryx2_bb_posix::signal::SignalHandler::termination_requested()
+}
+
+/// A notifier on an event service, with the node that owns it (for a thread of its own).
+#[cfg_attr(not(feature = "zenoh"), allow(dead_code))]
+struct EventNotifier {
+    _node: Node<ipc::Service>,
+    notifier: Notifier<ipc::Service>,
+}
+
+impl EventNotifier {
+    #[cfg_attr(not(feature = "zenoh"), allow(dead_code))]
+    fn notify(&self) {
+        let _ = self.notifier.notify();
+    }
+}
+
+/// Opens node `node` in `ns` and a notifier on the event service `service`.
+#[cfg_attr(not(feature = "zenoh"), allow(dead_code))]
+fn event_notifier(
+    ns: &Namespace,
+    node: &str,
+    service: &str,
+) -> Result<EventNotifier, TransportError> {
+    let node = ns.node(node)?;
+    let (_, event) = open_services(&node, service, Kind::Results)?;
+    let notifier = try_iox!(
+        event.notifier_builder().create(),
+        format!("notifier on {service}")
+    );
+    Ok(EventNotifier {
+        _node: node,
+        notifier,
+    })
+}
 
 pub use namespace::{
     default_root, default_study_id, owner_path, remove_orphaned_namespaces, Namespace,
@@ -241,12 +321,12 @@ impl Receiver {
 
     /// Hands every pending frame, decoded, to `f`. Also drains without a notification, since
     /// one sent before our listener existed is lost.
-    fn drain(&self, mut f: impl FnMut(Result<Message, DecodeError>)) -> Result<(), TransportError> {
+    fn drain(&self, f: &mut dyn FnMut(Result<Message, FrameError>)) -> Result<(), TransportError> {
         let _ = self.listener.try_wait(|_| {});
         loop {
             let sample = try_iox!(self.subscriber.receive(), "receive");
             match sample {
-                Some(s) => f(codec::decode(s.payload())),
+                Some(s) => f(codec::decode(s.payload()).map_err(FrameError::Decode)),
                 None => return Ok(()),
             }
         }
@@ -304,12 +384,24 @@ pub struct CoordinatorBus {
     results: Receiver,
     tasks: Vec<Option<Sender>>,
     max_workers: usize,
+    /// Remote workers over zenoh, when listening.
+    remote: Option<remote::Gateway>,
 }
 
 impl CoordinatorBus {
     /// Opens the coordinator's ports; first removes what crashed processes left in this
     /// namespace.
     pub fn open(ns: &Namespace, max_workers: usize) -> Result<Self, TransportError> {
+        Self::open_with(ns, max_workers, None)
+    }
+
+    /// As [`CoordinatorBus::open`], and also listens for remote workers on `listen`'s
+    /// endpoint (needs the feature `zenoh`).
+    pub fn open_with(
+        ns: &Namespace,
+        max_workers: usize,
+        listen: Option<&RemoteOptions>,
+    ) -> Result<Self, TransportError> {
         let max_workers = max_workers.clamp(1, MAX_WORKERS);
         let owner = take_owner(ns)?;
         let node = ns.node(COORDINATOR_NODE)?;
@@ -333,6 +425,10 @@ impl CoordinatorBus {
                 }
                 other => other,
             })?;
+        let remote = match listen {
+            Some(opts) => Some(remote::Gateway::listen(ns, opts, &ns.results_service())?),
+            None => None,
+        };
         Ok(Self {
             ns: ns.clone(),
             _owner: owner,
@@ -340,6 +436,7 @@ impl CoordinatorBus {
             results,
             tasks: (0..max_workers).map(|_| None).collect(),
             max_workers,
+            remote,
         })
     }
 
@@ -365,13 +462,30 @@ impl CoordinatorBus {
             .ok_or(TransportError::WorkerIndex { index: worker })
     }
 
+    /// Whether `worker` is a remote worker's index.
+    pub fn is_remote(worker: u32) -> bool {
+        worker >= REMOTE_BASE
+    }
+
+    fn gateway(&mut self, worker: u32) -> Result<&mut remote::Gateway, TransportError> {
+        self.remote
+            .as_mut()
+            .ok_or(TransportError::WorkerIndex { index: worker })
+    }
+
     /// Sends a message to worker `worker`, creating its task channel on first use.
     pub fn send(&mut self, worker: u32, msg: &Message) -> Result<(), TransportError> {
+        if Self::is_remote(worker) {
+            return self.gateway(worker)?.send(worker, msg);
+        }
         self.channel(worker)?.send(msg)
     }
 
     /// Sends raw bytes on a worker's task channel (for fault-injection tests).
     pub fn send_raw(&mut self, worker: u32, bytes: &[u8]) -> Result<(), TransportError> {
+        if Self::is_remote(worker) {
+            return self.gateway(worker)?.send_raw(worker, bytes);
+        }
         self.channel(worker)?.send_bytes(bytes)
     }
 
@@ -384,9 +498,43 @@ impl CoordinatorBus {
         Ok(termination(&self.node))
     }
 
-    /// Hands every pending frame from the workers to `f`.
-    pub fn drain(&self, f: impl FnMut(Result<Message, DecodeError>)) -> Result<(), TransportError> {
-        self.results.drain(f)
+    /// Hands every pending frame from the workers, local and remote, to `f`.
+    pub fn drain(
+        &self,
+        mut f: impl FnMut(Result<Message, FrameError>),
+    ) -> Result<(), TransportError> {
+        self.results.drain(&mut f)?;
+        if let Some(g) = &self.remote {
+            g.drain(&mut f);
+        }
+        Ok(())
+    }
+
+    /// Which of `started_separately` (workers this coordinator did not spawn) are known to be
+    /// gone: a dead iceoryx2 node for a local one, a lost zenoh connection for a remote one.
+    pub fn gone(&self, started_separately: &[u32]) -> Vec<u32> {
+        let mut gone = self
+            .remote
+            .as_ref()
+            .map(remote::Gateway::take_lost)
+            .unwrap_or_default();
+        let local: Vec<u32> = started_separately
+            .iter()
+            .copied()
+            .filter(|w| !Self::is_remote(*w))
+            .collect();
+        if !local.is_empty() {
+            let nodes = self.ns.nodes();
+            for w in local {
+                let name = format!("worker-{w}");
+                let alive = nodes.iter().any(|(n, a)| *a && *n == name);
+                let dead = nodes.iter().any(|(n, a)| !*a && *n == name);
+                if dead && !alive {
+                    gone.push(w);
+                }
+            }
+        }
+        gone
     }
 
     /// Removes the resources of dead nodes (crashed workers).
@@ -397,10 +545,20 @@ impl CoordinatorBus {
 
 /// A worker's control end: receives tasks, sends hellos and heartbeats.
 pub struct WorkerBus {
-    ns: Namespace,
-    node: Node<ipc::Service>,
-    tasks: Receiver,
-    results: Sender,
+    inner: WorkerSide,
+}
+
+// One per worker process (or thread), made once: the size of the local variant is harmless.
+#[allow(clippy::large_enum_variant)]
+enum WorkerSide {
+    Local {
+        ns: Namespace,
+        index: u32,
+        node: Node<ipc::Service>,
+        tasks: Receiver,
+        results: Sender,
+    },
+    Remote(remote::RemoteWorker),
 }
 
 impl WorkerBus {
@@ -413,40 +571,117 @@ impl WorkerBus {
         let tasks = Receiver::open(&node, &ns.task_service(index), Kind::Task)?;
         let results = Sender::open(&node, &ns.results_service(), Kind::Results)?;
         Ok(Self {
-            ns: ns.clone(),
-            node,
-            tasks,
-            results,
+            inner: WorkerSide::Local {
+                ns: ns.clone(),
+                index,
+                node,
+                tasks,
+                results,
+            },
         })
     }
 
-    /// The namespace.
-    pub fn namespace(&self) -> &Namespace {
-        &self.ns
+    /// Joins study `study` of the coordinator listening at `opts.endpoint` (needs the
+    /// feature `zenoh`); retries the connection for up to `connect_timeout`.
+    pub fn connect(
+        opts: &RemoteOptions,
+        study: &str,
+        connect_timeout: Duration,
+    ) -> Result<Self, TransportError> {
+        Namespace::check_study_id(study)?;
+        Ok(Self {
+            inner: WorkerSide::Remote(remote::RemoteWorker::connect(opts, study, connect_timeout)?),
+        })
+    }
+
+    /// The iceoryx2 namespace of a local worker; `None` for a remote one.
+    pub fn namespace(&self) -> Option<&Namespace> {
+        match &self.inner {
+            WorkerSide::Local { ns, .. } => Some(ns),
+            WorkerSide::Remote(_) => None,
+        }
+    }
+
+    /// How this worker is known in logs: `local <index>` or `remote <zenoh session id>`.
+    pub fn label(&self) -> String {
+        match &self.inner {
+            WorkerSide::Local { index, .. } => format!("local {index}"),
+            WorkerSide::Remote(r) => format!("remote {}", r.id()),
+        }
+    }
+
+    /// What another thread needs to open its own sender of results.
+    #[cfg_attr(not(feature = "zenoh"), allow(unreachable_code))]
+    pub fn result_link(&self) -> ResultLink {
+        match &self.inner {
+            WorkerSide::Local { ns, index, .. } => ResultLink(LinkSide::Local {
+                ns: ns.clone(),
+                index: *index,
+            }),
+            WorkerSide::Remote(r) => ResultLink(LinkSide::Remote(r.sender())),
+        }
     }
 
     /// Sends a message to the coordinator.
     pub fn send(&self, msg: &Message) -> Result<(), TransportError> {
-        self.results.send(msg)
+        match &self.inner {
+            WorkerSide::Local { results, .. } => results.send(msg),
+            WorkerSide::Remote(r) => r.send(msg),
+        }
     }
 
     /// Blocks until a task may be waiting or `timeout` passes.
     pub fn wait(&self, timeout: Duration) -> Result<Wake, TransportError> {
-        if termination(&self.node) == Wake::Terminate {
-            return Ok(Wake::Terminate);
+        match &self.inner {
+            WorkerSide::Local { node, tasks, .. } => {
+                if termination(node) == Wake::Terminate {
+                    return Ok(Wake::Terminate);
+                }
+                tasks.wait(timeout)?;
+                Ok(termination(node))
+            }
+            WorkerSide::Remote(r) => r.wait(timeout),
         }
-        self.tasks.wait(timeout)?;
-        Ok(termination(&self.node))
     }
 
     /// Hands every pending frame from the coordinator to `f`.
-    pub fn drain(&self, f: impl FnMut(Result<Message, DecodeError>)) -> Result<(), TransportError> {
-        self.tasks.drain(f)
+    pub fn drain(
+        &self,
+        mut f: impl FnMut(Result<Message, FrameError>),
+    ) -> Result<(), TransportError> {
+        match &self.inner {
+            WorkerSide::Local { tasks, .. } => tasks.drain(&mut f),
+            WorkerSide::Remote(r) => r.drain(&mut f),
+        }
     }
 
-    /// Whether a coordinator node of this namespace is alive.
+    /// Whether the coordinator is alive: its iceoryx2 node, or its zenoh liveliness token.
     pub fn coordinator_alive(&self) -> bool {
-        self.ns.node_liveness(COORDINATOR_NODE).0 > 0
+        match &self.inner {
+            WorkerSide::Local { ns, .. } => ns.node_liveness(COORDINATOR_NODE).0 > 0,
+            WorkerSide::Remote(r) => r.coordinator_alive(),
+        }
+    }
+}
+
+/// What a worker's evaluation thread needs to open its [`ResultSender`] (`Send`, unlike the
+/// iceoryx2 ports themselves).
+pub struct ResultLink(LinkSide);
+
+// One per worker process (or thread), made once: the size of the local variant is harmless.
+#[allow(clippy::large_enum_variant)]
+enum LinkSide {
+    Local { ns: Namespace, index: u32 },
+    Remote(remote::RemoteSender),
+}
+
+impl ResultLink {
+    /// Opens the sender; call it on the thread that will use it.
+    pub fn open(self) -> Result<ResultSender, TransportError> {
+        match self.0 {
+            LinkSide::Local { ns, index } => ResultSender::open(&ns, index),
+            LinkSide::Remote(r) => Ok(ResultSender(SenderSide::Remote(r))),
+        }
     }
 }
 
@@ -501,9 +736,16 @@ impl Injector {
 
 /// A sender of results from another thread of a worker (its own node and publisher, since
 /// iceoryx2 ports are not `Send`).
-pub struct ResultSender {
-    _node: Node<ipc::Service>,
-    results: Sender,
+pub struct ResultSender(SenderSide);
+
+// One per worker process (or thread), made once: the size of the local variant is harmless.
+#[allow(clippy::large_enum_variant)]
+enum SenderSide {
+    Local {
+        _node: Node<ipc::Service>,
+        results: Sender,
+    },
+    Remote(remote::RemoteSender),
 }
 
 impl ResultSender {
@@ -511,15 +753,18 @@ impl ResultSender {
     pub fn open(ns: &Namespace, index: u32) -> Result<Self, TransportError> {
         let node = ns.node(&format!("worker-{index}-eval"))?;
         let results = Sender::open(&node, &ns.results_service(), Kind::Results)?;
-        Ok(Self {
+        Ok(Self(SenderSide::Local {
             _node: node,
             results,
-        })
+        }))
     }
 
     /// Sends a message to the coordinator.
     pub fn send(&self, msg: &Message) -> Result<(), TransportError> {
-        self.results.send(msg)
+        match &self.0 {
+            SenderSide::Local { results, .. } => results.send(msg),
+            SenderSide::Remote(r) => r.send(msg),
+        }
     }
 }
 

@@ -118,16 +118,7 @@ pub struct Namespace {
 impl Namespace {
     /// The namespace of study `study`, with its iceoryx2 root directory under `root_base`.
     pub fn new(study: &str, root_base: &StdPath) -> Result<Self, TransportError> {
-        let ok = !study.is_empty()
-            && study.len() <= 32
-            && study
-                .bytes()
-                .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
-        if !ok {
-            return Err(TransportError::InvalidStudyId {
-                id: study.to_owned(),
-            });
-        }
+        Self::check_study_id(study)?;
         let root = root_base.join(study);
         let mut config = Config::default();
         config.global.prefix = try_iox!(
@@ -145,6 +136,23 @@ impl Namespace {
             root,
             config,
         })
+    }
+
+    /// Checks a study id: 1-32 characters of `[A-Za-z0-9_-]` (it names files and key
+    /// expressions).
+    pub fn check_study_id(study: &str) -> Result<(), TransportError> {
+        let ok = !study.is_empty()
+            && study.len() <= 32
+            && study
+                .bytes()
+                .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
+        if ok {
+            Ok(())
+        } else {
+            Err(TransportError::InvalidStudyId {
+                id: study.to_owned(),
+            })
+        }
     }
 
     fn prefix_of(study: &str) -> String {

@@ -41,19 +41,30 @@ pub enum Command {
     /// for a bifurcation diagram (the data of the paper's Figs. 4 and 6).
     Scan(ScanArgs),
     /// Run as a worker process of a study: evaluate the tasks the coordinator publishes over
-    /// iceoryx2 until told to stop, SIGTERM, or the coordinator's death.
+    /// iceoryx2 (same host) or zenoh (`--connect`, another host) until told to stop, SIGTERM,
+    /// or the coordinator's death.
     Serve(ServeArgs),
 }
 
 /// Arguments of `worker serve`.
 #[derive(Debug, Args)]
 pub struct ServeArgs {
-    /// Study id: the iceoryx2 namespace shared with the coordinator (1-32 of A-Z a-z 0-9 _ -).
+    /// Study id: the iceoryx2 namespace shared with the coordinator, or the study's key
+    /// expressions with --connect (1-32 of A-Z a-z 0-9 _ -).
     #[arg(long)]
     study: String,
-    /// This worker's index (its task channel), 0-based.
-    #[arg(long)]
-    index: u32,
+    /// This worker's index (its task channel), 0-based; required without --connect (with it
+    /// the coordinator assigns one).
+    #[arg(long, required_unless_present = "connect", conflicts_with = "connect")]
+    index: Option<u32>,
+    /// Join a coordinator on another host that runs with `--listen`: a zenoh endpoint
+    /// `tcp/HOST:PORT` (needs a build with the feature `zenoh`).
+    #[arg(long, value_name = "tcp/HOST:PORT", requires = "token")]
+    connect: Option<String>,
+    /// The study's shared secret with --connect (the coordinator's --token); frames without
+    /// it are refused on both sides.
+    #[arg(long, env = "STICKSLIP_TOKEN", hide_env_values = true)]
+    token: Option<String>,
     /// Base directory of the iceoryx2 namespaces [default: `$TMPDIR/stickslip-iox2`].
     #[arg(long)]
     root: Option<PathBuf>,
@@ -149,15 +160,21 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
 fn serve(a: ServeArgs) -> Result<(), CliError> {
     let mut o = crate::serve::ServeOptions::new(
         &a.study,
-        a.index,
+        a.index.unwrap_or(0),
         a.root.unwrap_or_else(protocol::transport::default_root),
     );
+    if let Some(endpoint) = &a.connect {
+        if !protocol::transport::remote::AVAILABLE {
+            return Err(usage(protocol::transport::TransportError::NoZenoh));
+        }
+        let token = a.token.as_deref().unwrap_or_default();
+        o.connect = Some(protocol::transport::RemoteOptions::new(endpoint, token).map_err(usage)?);
+    }
     o.coordinator_pid = a.coordinator_pid;
     o.heartbeat = std::time::Duration::from_millis(a.heartbeat_ms.max(10));
     o.connect_timeout = std::time::Duration::from_secs(a.connect_timeout);
     protocol::transport::Namespace::new(&o.study, &o.root).map_err(usage)?;
     let reason = crate::serve::serve(&o).map_err(run_err)?;
-    tracing::info!(worker = o.index, ?reason, "worker exits");
     match reason {
         crate::serve::ExitReason::NeverConnected => Err(run_err(anyhow::anyhow!(
             "no coordinator appeared in study '{}' within {} s",

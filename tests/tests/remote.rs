@@ -1,0 +1,422 @@
+//! Workers on other hosts, end to end over zenoh: a real coordinator listening on a loopback
+//! TCP port and real `worker serve --connect` processes, each test with its own port, token
+//! and study id. The same guarantees as the local bus: every point exactly once and
+//! bit-identical to an in-process evaluation, whatever is killed; frames without the token or
+//! of garbage are refused. One test moves the workers into a network namespace of their own.
+//!
+//! Built only with the feature `zenoh` (the binaries must carry it too): see `.ci/run`.
+
+#![cfg(feature = "zenoh")]
+
+mod common;
+
+use common::{check_exactly_once_and_identical, grid_cmd, LLE_ARGS};
+use std::collections::HashSet;
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+use stickslip_tests::{bin, finish, read_csv, signal, wait_until, Study};
+
+/// A free loopback port (bound and released: another process could take it in between,
+/// which would make the coordinator fail loudly, not the test pass wrongly).
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("a free loopback port")
+}
+
+/// A token unique to this test.
+fn token() -> String {
+    static N: AtomicU32 = AtomicU32::new(0);
+    format!(
+        "tok-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::SeqCst)
+    )
+}
+
+/// A coordinator's grid that waits for remote workers only.
+struct Remote {
+    endpoint: String,
+    token: String,
+}
+
+impl Remote {
+    fn on(addr: &str) -> Self {
+        Self {
+            endpoint: format!("tcp/{addr}:{}", free_port()),
+            token: token(),
+        }
+    }
+
+    fn loopback() -> Self {
+        Self::on("127.0.0.1")
+    }
+
+    fn grid(&self, study: &Study, out: &str, n: usize) -> Command {
+        let mut args: Vec<&str> = LLE_ARGS.to_vec();
+        args.extend(["--listen", &self.endpoint, "--token", &self.token]);
+        let mut c = grid_cmd(study, out, n, 0, &args);
+        c.env("RUST_LOG", "info");
+        c
+    }
+
+    /// `worker serve --connect`; stderr (its log) goes to `log` in the study directory.
+    fn worker(&self, study: &Study, token: &str, study_id: &str, log: &str) -> Child {
+        self.worker_via(&[], study, token, study_id, log)
+    }
+
+    fn worker_via(
+        &self,
+        prefix: &[&str],
+        study: &Study,
+        token: &str,
+        study_id: &str,
+        log: &str,
+    ) -> Child {
+        let (program, pre) = match prefix.split_first() {
+            Some((p, rest)) => (p.to_string(), rest.to_vec()),
+            None => (bin("worker").display().to_string(), Vec::new()),
+        };
+        let mut c = Command::new(program);
+        c.args(pre);
+        if !prefix.is_empty() {
+            c.arg(bin("worker"));
+        }
+        c.args(["serve", "--connect", &self.endpoint, "--token", token])
+            .args(["--study", study_id, "--connect-timeout", "30"])
+            .env("RUST_LOG", "info")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(study.path(log)).unwrap())
+            .spawn()
+            .unwrap()
+    }
+}
+
+/// Rows in the grid's output so far.
+fn progress(out: &std::path::Path) -> usize {
+    std::fs::read_to_string(out).map_or(0, |t| t.lines().count().saturating_sub(1))
+}
+
+/// Waits for each worker to exit by itself within `limit`; their logs' texts.
+fn workers_exit(study: &Study, workers: Vec<Child>, logs: &[String], limit: Duration) -> String {
+    for w in workers {
+        let (s, _) = finish(w, limit);
+        assert!(s.success(), "worker exit status {s}");
+    }
+    logs.iter()
+        .map(|l| std::fs::read_to_string(study.path(l)).unwrap_or_default())
+        .collect()
+}
+
+#[test]
+fn three_remote_workers_evaluate_a_200_point_grid_bit_identically() {
+    let study = Study::new("r");
+    let remote = Remote::loopback();
+    let coord = remote.grid(&study, "r.csv", 200).spawn().unwrap();
+    let logs: Vec<String> = (0..3).map(|i| format!("w{i}.log")).collect();
+    let workers: Vec<Child> = logs
+        .iter()
+        .map(|l| remote.worker(&study, &remote.token, &study.id, l))
+        .collect();
+    let (status, err) = finish(coord, Duration::from_secs(300));
+    assert!(status.success(), "{err}");
+    let text = workers_exit(&study, workers, &logs, Duration::from_secs(10));
+    check_exactly_once_and_identical(&read_csv(&study.path("r.csv")), 200);
+    // All three took part, and they were told to stop (not left to notice the loss).
+    assert_eq!(err.matches("remote worker joined").count(), 3, "{err}");
+    assert_eq!(text.matches("reason=Shutdown").count(), 3, "{text}");
+    assert!(
+        study.shm_leftovers().is_empty(),
+        "{:?}",
+        study.shm_leftovers()
+    );
+}
+
+/// A remote worker is SIGKILLed five times while the grid runs, paced by progress as in the
+/// local test, and the test starts a replacement each time (a remote host's scheduler would).
+#[test]
+fn remote_workers_killed_mid_grid_lose_and_duplicate_nothing() {
+    const KILL_AT: [usize; 5] = [20, 45, 70, 95, 120];
+    let study = Study::new("rk");
+    let remote = Remote::loopback();
+    let out = study.path("rk.csv");
+    let mut coord = remote.grid(&study, "rk.csv", 200).spawn().unwrap();
+    let mut logs: Vec<String> = (0..3).map(|i| format!("w{i}.log")).collect();
+    let mut workers: Vec<Child> = logs
+        .iter()
+        .map(|l| remote.worker(&study, &remote.token, &study.id, l))
+        .collect();
+    let (start, mut kills) = (Instant::now(), 0usize);
+    while coord.try_wait().unwrap().is_none() {
+        std::thread::sleep(Duration::from_millis(20));
+        assert!(start.elapsed() < Duration::from_secs(300), "grid too slow");
+        if kills < KILL_AT.len() && progress(&out) >= KILL_AT[kills] {
+            let victim = kills % workers.len();
+            signal(workers[victim].id(), "KILL");
+            let _ = workers[victim].wait();
+            let log = format!("w{}.log", logs.len());
+            workers[victim] = remote.worker(&study, &remote.token, &study.id, &log);
+            logs.push(log);
+            kills += 1;
+        }
+    }
+    let (status, err) = finish(coord, Duration::from_secs(5));
+    assert!(status.success(), "{err}");
+    assert_eq!(
+        kills,
+        KILL_AT.len(),
+        "the grid finished after {kills} kills"
+    );
+    assert!(
+        err.matches("remote worker lost").count() >= KILL_AT.len(),
+        "{err}"
+    );
+    workers_exit(&study, workers, &[], Duration::from_secs(10));
+    check_exactly_once_and_identical(&read_csv(&out), 200);
+}
+
+#[test]
+fn killed_coordinator_loses_its_remote_workers_and_a_rerun_finishes() {
+    let study = Study::new("rc");
+    let remote = Remote::loopback();
+    let out = study.path("rc.csv");
+    let coord = remote.grid(&study, "rc.csv", 200).spawn().unwrap();
+    let logs: Vec<String> = (0..3).map(|i| format!("a{i}.log")).collect();
+    let workers: Vec<Child> = logs
+        .iter()
+        .map(|l| remote.worker(&study, &remote.token, &study.id, l))
+        .collect();
+    assert!(wait_until(Duration::from_secs(120), || progress(&out) > 30));
+    signal(coord.id(), "KILL");
+    let _ = finish(coord, Duration::from_secs(5));
+    // The connection's loss tells them: they leave by themselves, promptly.
+    let text = workers_exit(&study, workers, &logs, Duration::from_secs(10));
+    assert_eq!(text.matches("reason=CoordinatorGone").count(), 3, "{text}");
+    let first: HashSet<String> = read_csv(&out)
+        .into_iter()
+        .map(|r| r["id"].clone())
+        .collect();
+
+    let rerun = remote.grid(&study, "rc.csv", 200).spawn().unwrap();
+    let logs: Vec<String> = (0..3).map(|i| format!("b{i}.log")).collect();
+    let workers: Vec<Child> = logs
+        .iter()
+        .map(|l| remote.worker(&study, &remote.token, &study.id, l))
+        .collect();
+    let (status, err) = finish(rerun, Duration::from_secs(300));
+    assert!(status.success(), "{err}");
+    workers_exit(&study, workers, &logs, Duration::from_secs(10));
+    assert!(
+        err.contains(&format!("{} already done", first.len())),
+        "rerun did not skip the {} finished points: {err}",
+        first.len()
+    );
+    check_exactly_once_and_identical(&read_csv(&out), 200);
+}
+
+/// A worker with a wrong token, and one with the right token but another study id, take no
+/// part: the first is refused (and logged), the second listens on keys nobody publishes on.
+#[test]
+fn workers_with_a_wrong_token_or_study_evaluate_nothing() {
+    let study = Study::new("rt");
+    let remote = Remote::loopback();
+    let coord = remote.grid(&study, "rt.csv", 40).spawn().unwrap();
+    let bad = remote.worker(&study, "not-the-token", &study.id, "bad.log");
+    let other = remote.worker(&study, &remote.token, "another-study", "other.log");
+    // The intruders are there first; then the real worker.
+    std::thread::sleep(Duration::from_millis(500));
+    let good = remote.worker(&study, &remote.token, &study.id, "good.log");
+    let (status, err) = finish(coord, Duration::from_secs(300));
+    assert!(status.success(), "{err}");
+    assert!(
+        err.contains("refused a frame with a wrong or missing token"),
+        "{err}"
+    );
+    assert_eq!(err.matches("remote worker joined").count(), 1, "{err}");
+    workers_exit(&study, vec![good], &[], Duration::from_secs(10));
+    let good_log = std::fs::read_to_string(study.path("good.log")).unwrap();
+    assert!(good_log.contains("completed=40"), "{good_log}");
+    // The intruders leave when the coordinator is gone, having evaluated nothing.
+    for (w, log) in [(bad, "bad.log"), (other, "other.log")] {
+        let (s, _) = finish(w, Duration::from_secs(40));
+        let text = std::fs::read_to_string(study.path(log)).unwrap();
+        assert!(text.contains("completed=0"), "{log}: {text} ({s})");
+    }
+    check_exactly_once_and_identical(&read_csv(&study.path("rt.csv")), 40);
+}
+
+#[test]
+fn garbage_on_the_study_key_expressions_is_rejected_and_the_grid_completes() {
+    let study = Study::new("rg");
+    let remote = Remote::loopback();
+    let out = study.path("rg.csv");
+    let coord = remote.grid(&study, "rg.csv", 60).spawn().unwrap();
+    let logs: Vec<String> = (0..2).map(|i| format!("w{i}.log")).collect();
+    let workers: Vec<Child> = logs
+        .iter()
+        .map(|l| remote.worker(&study, &remote.token, &study.id, l))
+        .collect();
+    assert!(wait_until(Duration::from_secs(60), || progress(&out) > 2));
+    {
+        use protocol::transport::remote::{seal, Injector};
+        let inj = Injector::connect(&remote.endpoint, &study.id).unwrap();
+        let tok = remote.token.as_bytes();
+        let shutdown = protocol::codec::encode(&protocol::messages::Message::Shutdown).unwrap();
+        let mut wrong_version = shutdown.clone();
+        wrong_version[4] = 99;
+        let garbage: Vec<Vec<u8>> = vec![
+            vec![0xde, 0xad, 0xbe, 0xef, 0x01, 0x02, 0x03],
+            b"SSLP\x01\x00\xff\xff\xff".to_vec(),
+            wrong_version.clone(),
+        ];
+        for g in &garbage {
+            // Without the token, and with it around a frame that is not one.
+            inj.to_coordinator("f00d", g).unwrap();
+            inj.to_coordinator("f00d", &seal(tok, g)).unwrap();
+            inj.to_workers(g).unwrap();
+            inj.to_workers(&seal(tok, g)).unwrap();
+        }
+        // A valid frame without the token must not stop the workers.
+        inj.to_workers(&shutdown).unwrap();
+        inj.to_workers(&seal(b"wrong", &shutdown)).unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    let (status, err) = finish(coord, Duration::from_secs(300));
+    assert!(status.success(), "{err}");
+    let text = workers_exit(&study, workers, &logs, Duration::from_secs(10));
+    assert!(
+        err.contains("refused a frame with a wrong or missing token"),
+        "{err}"
+    );
+    assert!(
+        err.contains("rejected frame on the results channel"),
+        "{err}"
+    );
+    assert!(err.contains("protocol version 99"), "{err}");
+    assert!(text.contains("rejected frame: bad magic"), "{text}");
+    assert!(text.contains("wrong or missing token"), "{text}");
+    assert_eq!(text.matches("reason=Shutdown").count(), 2, "{text}");
+    check_exactly_once_and_identical(&read_csv(&out), 60);
+}
+
+/// A network namespace with one end of a veth pair, the other end on the host; removed on
+/// drop (the namespace takes its end of the pair with it).
+struct NetNs {
+    name: String,
+}
+
+impl NetNs {
+    /// `None` (with the reason) where namespaces cannot be made: not root, no `ip`.
+    fn create(host_addr: &str, ns_addr: &str) -> Result<Self, String> {
+        let tag = std::process::id() % 100_000;
+        let me = Self {
+            name: format!("ssw{tag}"),
+        };
+        let (host_if, ns_if) = (format!("ssh{tag}"), format!("ssn{tag}"));
+        let steps: Vec<Vec<String>> = vec![
+            vec!["netns".into(), "add".into(), me.name.clone()],
+            vec![
+                "link".into(),
+                "add".into(),
+                host_if.clone(),
+                "type".into(),
+                "veth".into(),
+                "peer".into(),
+                "name".into(),
+                ns_if.clone(),
+            ],
+            vec![
+                "link".into(),
+                "set".into(),
+                ns_if.clone(),
+                "netns".into(),
+                me.name.clone(),
+            ],
+            vec![
+                "addr".into(),
+                "add".into(),
+                format!("{host_addr}/30"),
+                "dev".into(),
+                host_if.clone(),
+            ],
+            vec!["link".into(), "set".into(), host_if, "up".into()],
+        ];
+        let in_ns: Vec<Vec<String>> = vec![
+            vec![
+                "addr".into(),
+                "add".into(),
+                format!("{ns_addr}/30"),
+                "dev".into(),
+                ns_if.clone(),
+            ],
+            vec!["link".into(), "set".into(), ns_if, "up".into()],
+            vec!["link".into(), "set".into(), "lo".into(), "up".into()],
+        ];
+        let run = |args: &[String]| -> Result<(), String> {
+            let o = Command::new("ip")
+                .args(args)
+                .output()
+                .map_err(|e| format!("ip: {e}"))?;
+            if o.status.success() {
+                Ok(())
+            } else {
+                Err(format!(
+                    "ip {}: {}",
+                    args.join(" "),
+                    String::from_utf8_lossy(&o.stderr).trim()
+                ))
+            }
+        };
+        for s in &steps {
+            run(s)?;
+        }
+        for s in &in_ns {
+            let mut a = vec!["-n".to_string(), me.name.clone()];
+            a.extend(s.iter().cloned());
+            run(&a)?;
+        }
+        Ok(me)
+    }
+}
+
+impl Drop for NetNs {
+    fn drop(&mut self) {
+        let _ = Command::new("ip")
+            .args(["netns", "del", &self.name])
+            .status();
+    }
+}
+
+/// The workers live in their own network namespace, joined to the coordinator's by a veth
+/// pair with addresses of that private link only: they reach the coordinator as another host
+/// would, through a real interface, not through loopback or shared memory.
+#[test]
+fn workers_in_another_network_namespace_join_over_a_veth_link() {
+    let host_addr = "10.213.47.1";
+    let ns = match NetNs::create(host_addr, "10.213.47.2") {
+        Ok(ns) => ns,
+        Err(why) => {
+            eprintln!("skipped: cannot create a network namespace here ({why})");
+            return;
+        }
+    };
+    let study = Study::new("rn");
+    let remote = Remote::on(host_addr);
+    let coord = remote.grid(&study, "rn.csv", 60).spawn().unwrap();
+    let via = ["ip", "netns", "exec", ns.name.as_str()];
+    let logs: Vec<String> = (0..2).map(|i| format!("w{i}.log")).collect();
+    let workers: Vec<Child> = logs
+        .iter()
+        .map(|l| remote.worker_via(&via, &study, &remote.token, &study.id, l))
+        .collect();
+    let (status, err) = finish(coord, Duration::from_secs(300));
+    assert!(status.success(), "{err}");
+    let text = workers_exit(&study, workers, &logs, Duration::from_secs(10));
+    assert_eq!(err.matches("remote worker joined").count(), 2, "{err}");
+    assert_eq!(text.matches("reason=Shutdown").count(), 2, "{text}");
+    check_exactly_once_and_identical(&read_csv(&study.path("rn.csv")), 60);
+    drop(ns);
+}
