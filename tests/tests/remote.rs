@@ -75,6 +75,18 @@ impl Remote {
         study_id: &str,
         log: &str,
     ) -> Child {
+        self.worker_with(prefix, &[], study, token, study_id, log)
+    }
+
+    fn worker_with(
+        &self,
+        prefix: &[&str],
+        extra: &[&str],
+        study: &Study,
+        token: &str,
+        study_id: &str,
+        log: &str,
+    ) -> Child {
         let (program, pre) = match prefix.split_first() {
             Some((p, rest)) => (p.to_string(), rest.to_vec()),
             None => (bin("worker").display().to_string(), Vec::new()),
@@ -85,7 +97,12 @@ impl Remote {
             c.arg(bin("worker"));
         }
         c.args(["serve", "--connect", &self.endpoint, "--token", token])
-            .args(["--study", study_id, "--connect-timeout", "30"])
+            .args(["--study", study_id])
+            .args(extra);
+        if !extra.contains(&"--connect-timeout") {
+            c.args(["--connect-timeout", "30"]);
+        }
+        c
             .env("RUST_LOG", "info")
             .stdin(Stdio::null())
             .stdout(Stdio::null())
@@ -300,6 +317,67 @@ fn garbage_on_the_study_key_expressions_is_rejected_and_the_grid_completes() {
     assert!(text.contains("wrong or missing token"), "{text}");
     assert_eq!(text.matches("reason=Shutdown").count(), 2, "{text}");
     check_exactly_once_and_identical(&read_csv(&out), 60);
+}
+
+/// Synchronous studies do not depend on who evaluates: two seeds of P1 with one local and
+/// one remote worker (which rejoins for the second study, as in a job script) give the same
+/// samples, bit for bit, as with two local workers.
+#[test]
+fn studies_with_local_and_remote_workers_equal_local_ones() {
+    let study = Study::new("rs");
+    let remote = Remote::loopback();
+    let run = |dir: &str, extra: &[&str]| {
+        let mut c = Command::new(bin("coordinator"));
+        c.args(["run", "--problem", "P1", "--repeat", "2", "--quiet", "--out"])
+            .arg(study.path(dir))
+            .args(study.coordinator_args())
+            .args(extra)
+            .env("RUST_LOG", "info")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped());
+        c
+    };
+    let local = run("local", &["--workers", "2"]).spawn().unwrap();
+    let (status, err) = finish(local, Duration::from_secs(300));
+    assert!(status.success(), "{err}");
+    let mixed = run(
+        "mixed",
+        &[
+            "--workers",
+            "1",
+            "--listen",
+            &remote.endpoint,
+            "--token",
+            &remote.token,
+        ],
+    )
+    .spawn()
+    .unwrap();
+    let w = remote.worker_with(
+        &[],
+        &["--rejoin", "--connect-timeout", "5"],
+        &study,
+        &remote.token,
+        &study.id,
+        "w.log",
+    );
+    let (status, err) = finish(mixed, Duration::from_secs(300));
+    assert!(status.success(), "{err}");
+    let text = workers_exit(&study, vec![w], &["w.log".into()], Duration::from_secs(30));
+    assert!(text.matches("reason=Shutdown").count() >= 2, "{text}");
+    assert!(text.contains("no further coordinator: leaving"), "{text}");
+    let evaluated: u64 = text
+        .split("completed=")
+        .skip(1)
+        .filter_map(|t| t.split_whitespace().next()?.parse::<u64>().ok())
+        .sum();
+    assert!(evaluated > 0, "the remote worker took no part: {text}");
+    for rep in ["rep-01", "rep-02"] {
+        let a = std::fs::read_to_string(study.path(&format!("local/{rep}/samples.csv"))).unwrap();
+        let b = std::fs::read_to_string(study.path(&format!("mixed/{rep}/samples.csv"))).unwrap();
+        assert_eq!(a, b, "{rep}: samples differ");
+    }
 }
 
 /// A network namespace with one end of a veth pair, the other end on the host; removed on

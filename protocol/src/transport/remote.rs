@@ -428,7 +428,9 @@ mod imp {
                     let zid = last_chunk(s.key_expr().as_str());
                     if let Ok(mut st) = st.lock() {
                         if let Some(&i) = st.by_zid.get(zid) {
-                            tracing::warn!(session = zid, worker = i, "remote worker lost");
+                            // Info, not a warning: this is also how every study's end looks. The
+                            // dispatcher warns when a worker it counted on is gone.
+                            tracing::info!(session = zid, worker = i, "remote worker lost");
                             st.lost.push(i);
                         }
                     }

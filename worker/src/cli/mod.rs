@@ -65,6 +65,11 @@ pub struct ServeArgs {
     /// it are refused on both sides.
     #[arg(long, env = "STICKSLIP_TOKEN", hide_env_values = true)]
     token: Option<String>,
+    /// With --connect: when a study ends (or its coordinator is lost), wait up to
+    /// --connect-timeout for the next coordinator on the same endpoint instead of exiting
+    /// (`run --repeat`, several commands in one job script); exits 0 when none comes.
+    #[arg(long, requires = "connect")]
+    rejoin: bool,
     /// Base directory of the iceoryx2 namespaces [default: `$TMPDIR/stickslip-iox2`].
     #[arg(long)]
     root: Option<PathBuf>,
@@ -174,14 +179,33 @@ fn serve(a: ServeArgs) -> Result<(), CliError> {
     o.heartbeat = std::time::Duration::from_millis(a.heartbeat_ms.max(10));
     o.connect_timeout = std::time::Duration::from_secs(a.connect_timeout);
     protocol::transport::Namespace::new(&o.study, &o.root).map_err(usage)?;
-    let reason = crate::serve::serve(&o).map_err(run_err)?;
-    match reason {
-        crate::serve::ExitReason::NeverConnected => Err(run_err(anyhow::anyhow!(
-            "no coordinator appeared in study '{}' within {} s",
-            o.study,
-            a.connect_timeout
-        ))),
-        _ => Ok(()),
+    use crate::serve::ExitReason;
+    let mut sessions = 0usize;
+    loop {
+        let reason = match crate::serve::serve(&o) {
+            Ok(r) => r,
+            // Nothing listening any more after a study we served: the job is over.
+            Err(_) if a.rejoin && sessions > 0 => ExitReason::NeverConnected,
+            Err(e) => return Err(run_err(e)),
+        };
+        match reason {
+            ExitReason::NeverConnected if sessions > 0 => {
+                tracing::info!(sessions, "no further coordinator: leaving");
+                return Ok(());
+            }
+            ExitReason::NeverConnected => {
+                return Err(run_err(anyhow::anyhow!(
+                    "no coordinator appeared in study '{}' within {} s",
+                    o.study,
+                    a.connect_timeout
+                )))
+            }
+            ExitReason::Shutdown | ExitReason::CoordinatorGone if a.rejoin => {
+                sessions += 1;
+                tracing::info!(sessions, "study over: waiting for the next coordinator");
+            }
+            _ => return Ok(()),
+        }
     }
 }
 
