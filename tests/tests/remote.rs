@@ -102,8 +102,7 @@ impl Remote {
         if !extra.contains(&"--connect-timeout") {
             c.args(["--connect-timeout", "30"]);
         }
-        c
-            .env("RUST_LOG", "info")
+        c.env("RUST_LOG", "info")
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(std::fs::File::create(study.path(log)).unwrap())
@@ -328,14 +327,22 @@ fn studies_with_local_and_remote_workers_equal_local_ones() {
     let remote = Remote::loopback();
     let run = |dir: &str, extra: &[&str]| {
         let mut c = Command::new(bin("coordinator"));
-        c.args(["run", "--problem", "P1", "--repeat", "2", "--quiet", "--out"])
-            .arg(study.path(dir))
-            .args(study.coordinator_args())
-            .args(extra)
-            .env("RUST_LOG", "info")
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped());
+        c.args([
+            "run",
+            "--problem",
+            "P1",
+            "--repeat",
+            "2",
+            "--quiet",
+            "--out",
+        ])
+        .arg(study.path(dir))
+        .args(study.coordinator_args())
+        .args(extra)
+        .env("RUST_LOG", "info")
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
         c
     };
     let local = run("local", &["--workers", "2"]).spawn().unwrap();
