@@ -42,6 +42,13 @@ grid() {
   fi
 }
 
+# rows FILE N: fails the benchmark unless FILE holds N result rows (a failed grid must not
+# count as a fast one).
+rows() {
+  local got; got=$(($(wc -l < "$1") - 1))
+  if [ "$got" -ne "$2" ]; then echo "benchmark aborted: $1 has $got rows, not $2" >&2; kill $$; exit 1; fi
+}
+
 best() {  # best wall time of 3 grids: transport, points file, tasks in flight
   local b=999
   for _ in 1 2 3; do
@@ -49,6 +56,7 @@ best() {  # best wall time of 3 grids: transport, points file, tasks in flight
     local t0; t0=$(now)
     grid "$1" 1 --points "$2" "${tiny[@]}" --max-in-flight "$3" -o "$dir/o.csv"
     local t1; t1=$(now)
+    rows "$dir/o.csv" $(($(wc -l < "$2") - 1))
     b=$(python3 -c "print(min($b, $t1 - $t0))")
   done
   echo "$b"
@@ -74,6 +82,7 @@ wall() {  # best wall time of 3 grids: transport, workers
     local t0; t0=$(now)
     grid "$1" "$2" "${g[@]}" -o "$dir/w$2.csv"
     local t1; t1=$(now)
+    rows "$dir/w$2.csv" 100
     b=$(python3 -c "print(min($b, $t1 - $t0))")
   done
   echo "$b"

@@ -75,7 +75,7 @@ impl OutputLock {
             }
             Err(TryLockError::Error(e)) => return Err(io(e)),
         }
-        let command: Vec<String> = std::env::args().collect();
+        let command = recorded_command_line();
         file.set_len(0).map_err(io)?;
         file.seek(SeekFrom::Start(0)).map_err(io)?;
         writeln!(
@@ -83,7 +83,7 @@ impl OutputLock {
             "pid {} on {}: {}",
             std::process::id(),
             hostname(),
-            command.join(" ")
+            command
         )
         .map_err(io)?;
         file.flush().map_err(io)?;
@@ -99,7 +99,33 @@ impl OutputLock {
     }
 }
 
-fn hostname() -> String {
+/// This process's command line as files record it, with the value of `--token` (a shared
+/// secret) replaced by `***`.
+pub fn recorded_command_line() -> String {
+    redact_token(std::env::args()).join(" ")
+}
+
+fn redact_token(args: impl IntoIterator<Item = String>) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut hide_next = false;
+    for a in args {
+        if hide_next {
+            out.push("***".into());
+            hide_next = false;
+        } else if a == "--token" {
+            out.push(a);
+            hide_next = true;
+        } else if a.starts_with("--token=") {
+            out.push("--token=***".into());
+        } else {
+            out.push(a);
+        }
+    }
+    out
+}
+
+/// This host's name (for records and messages).
+pub fn hostname() -> String {
     std::fs::read_to_string("/proc/sys/kernel/hostname")
         .map(|s| s.trim().to_owned())
         .unwrap_or_else(|_| "this host".into())
@@ -108,6 +134,25 @@ fn hostname() -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn recorded_command_lines_hide_the_token() {
+        let args = [
+            "coordinator",
+            "grid",
+            "--token",
+            "s3cret",
+            "--listen",
+            "tcp/h:1",
+            "--token=x",
+        ]
+        .map(String::from);
+        let r = redact_token(args).join(" ");
+        assert_eq!(
+            r,
+            "coordinator grid --token *** --listen tcp/h:1 --token=***"
+        );
+    }
 
     #[test]
     fn a_second_holder_is_refused_until_the_first_drops() {

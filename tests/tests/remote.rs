@@ -186,10 +186,13 @@ fn remote_workers_killed_mid_grid_lose_and_duplicate_nothing() {
         KILL_AT.len(),
         "the grid finished after {kills} kills"
     );
+    // Each loss was noticed through the connection (zenoh liveliness), not left to the 1 s
+    // heartbeat timeout.
     assert!(
-        err.matches("remote worker lost").count() >= KILL_AT.len(),
+        err.matches("worker is gone").count() >= KILL_AT.len(),
         "{err}"
     );
+    assert!(!err.contains("silent or hung"), "{err}");
     workers_exit(&study, workers, &[], Duration::from_secs(10));
     check_exactly_once_and_identical(&read_csv(&out), 200);
 }
@@ -248,7 +251,7 @@ fn workers_with_a_wrong_token_or_study_evaluate_nothing() {
     let (status, err) = finish(coord, Duration::from_secs(300));
     assert!(status.success(), "{err}");
     assert!(
-        err.contains("refused a frame with a wrong or missing token"),
+        err.contains("refused a frame: wrong or missing token"),
         "{err}"
     );
     assert_eq!(err.matches("remote worker joined").count(), 1, "{err}");
@@ -277,9 +280,19 @@ fn garbage_on_the_study_key_expressions_is_rejected_and_the_grid_completes() {
         .collect();
     assert!(wait_until(Duration::from_secs(60), || progress(&out) > 2));
     {
-        use protocol::transport::remote::{seal, Injector};
+        use protocol::transport::remote::envelope::{seal, Context, Direction};
+        use protocol::transport::remote::Injector;
+        // The real workers' session ids, from their logs ("worker=remote <zid>").
+        let zids: Vec<String> = logs
+            .iter()
+            .filter_map(|l| {
+                let text = std::fs::read_to_string(study.path(l)).ok()?;
+                let rest = text.split("worker=remote ").nth(1)?;
+                Some(rest.split_whitespace().next()?.to_owned())
+            })
+            .collect();
+        assert_eq!(zids.len(), 2, "worker logs without their session ids");
         let inj = Injector::connect(&remote.endpoint, &study.id).unwrap();
-        let tok = remote.token.as_bytes();
         let shutdown = protocol::codec::encode(&protocol::messages::Message::Shutdown).unwrap();
         let mut wrong_version = shutdown.clone();
         wrong_version[4] = 99;
@@ -288,23 +301,53 @@ fn garbage_on_the_study_key_expressions_is_rejected_and_the_grid_completes() {
             b"SSLP\x01\x00\xff\xff\xff".to_vec(),
             wrong_version.clone(),
         ];
-        for g in &garbage {
-            // Without the token, and with it around a frame that is not one.
-            inj.to_coordinator("f00d", g).unwrap();
-            inj.to_coordinator("f00d", &seal(tok, g)).unwrap();
-            inj.to_workers(g).unwrap();
-            inj.to_workers(&seal(tok, g)).unwrap();
+        let tok = remote.token.as_bytes();
+        for zid in &zids {
+            let to_c = Context {
+                direction: Direction::ToCoordinator,
+                study: &study.id,
+                session: zid,
+            };
+            let to_w = Context {
+                direction: Direction::ToWorker,
+                ..to_c
+            };
+            for g in &garbage {
+                // Raw, sealed with a wrong token, and (as only a token holder could) sealed
+                // right around a frame that is not one.
+                inj.to_coordinator(zid, g).unwrap();
+                inj.to_coordinator(zid, &seal(b"wrong", &to_c, g)).unwrap();
+                inj.to_coordinator(zid, &seal(tok, &to_c, g)).unwrap();
+                inj.to_worker(zid, g).unwrap();
+                inj.to_worker(zid, &seal(tok, &to_w, g)).unwrap();
+            }
+            // A real worker's identity without the token: refused, whatever it says.
+            inj.to_coordinator(zid, &seal(b"wrong", &to_c, &shutdown))
+                .unwrap();
+            // Valid shutdowns without the token, or sealed for the other worker, must not
+            // stop a worker.
+            inj.to_worker(zid, &shutdown).unwrap();
+            inj.to_worker(zid, &seal(b"wrong", &to_w, &shutdown))
+                .unwrap();
+            let other = zids.iter().find(|z| *z != zid).unwrap();
+            let elsewhere = Context {
+                session: other,
+                ..to_w
+            };
+            inj.to_worker(zid, &seal(tok, &elsewhere, &shutdown))
+                .unwrap();
         }
-        // A valid frame without the token must not stop the workers.
-        inj.to_workers(&shutdown).unwrap();
-        inj.to_workers(&seal(b"wrong", &shutdown)).unwrap();
+        // Garbage on every worker's key at once, and on keys that are no session's.
+        inj.to_worker("*", &garbage[0]).unwrap();
+        inj.to_coordinator("*", &garbage[0]).unwrap();
+        inj.to_coordinator("not-a-session", &garbage[0]).unwrap();
         std::thread::sleep(Duration::from_millis(300));
     }
     let (status, err) = finish(coord, Duration::from_secs(300));
     assert!(status.success(), "{err}");
     let text = workers_exit(&study, workers, &logs, Duration::from_secs(10));
     assert!(
-        err.contains("refused a frame with a wrong or missing token"),
+        err.contains("refused a frame: wrong or missing token"),
         "{err}"
     );
     assert!(
@@ -312,15 +355,17 @@ fn garbage_on_the_study_key_expressions_is_rejected_and_the_grid_completes() {
         "{err}"
     );
     assert!(err.contains("protocol version 99"), "{err}");
+    assert!(err.contains("refused a frame: not a session id"), "{err}");
     assert!(text.contains("rejected frame: bad magic"), "{text}");
     assert!(text.contains("wrong or missing token"), "{text}");
     assert_eq!(text.matches("reason=Shutdown").count(), 2, "{text}");
     check_exactly_once_and_identical(&read_csv(&out), 60);
 }
 
-/// Synchronous studies do not depend on who evaluates: two seeds of P1 with one local and
-/// one remote worker (which rejoins for the second study, as in a job script) give the same
-/// samples, bit for bit, as with two local workers.
+/// Synchronous studies do not depend on who evaluates or what fails: two seeds of P1 with
+/// one local and one remote worker (SIGKILLed mid-study and replaced; it rejoins for the
+/// second study, as in a job script) give the same samples, bit for bit, as with two local
+/// workers.
 #[test]
 fn studies_with_local_and_remote_workers_equal_local_ones() {
     let study = Study::new("rs");
@@ -361,17 +406,32 @@ fn studies_with_local_and_remote_workers_equal_local_ones() {
     )
     .spawn()
     .unwrap();
-    let w = remote.worker_with(
-        &[],
-        &["--rejoin", "--connect-timeout", "5"],
-        &study,
-        &remote.token,
-        &study.id,
-        "w.log",
+    let rejoining = |log: &str| {
+        remote.worker_with(
+            &[],
+            &["--rejoin", "--connect-timeout", "5"],
+            &study,
+            &remote.token,
+            &study.id,
+            log,
+        )
+    };
+    let mut w = rejoining("w.log");
+    // The remote worker is SIGKILLed in the middle of the first study and replaced.
+    let journal = study.path("mixed/rep-01/journal.jsonl");
+    let results = || {
+        std::fs::read_to_string(&journal).map_or(0, |t| t.matches("\"kind\":\"result\"").count())
+    };
+    assert!(
+        wait_until(Duration::from_secs(120), || results() >= 15),
+        "the first study did not reach 15 results"
     );
+    signal(w.id(), "KILL");
+    let _ = w.wait();
+    let w = rejoining("w2.log");
     let (status, err) = finish(mixed, Duration::from_secs(300));
     assert!(status.success(), "{err}");
-    let text = workers_exit(&study, vec![w], &["w.log".into()], Duration::from_secs(30));
+    let text = workers_exit(&study, vec![w], &["w2.log".into()], Duration::from_secs(30));
     assert!(text.matches("reason=Shutdown").count() >= 2, "{text}");
     assert!(text.contains("no further coordinator: leaving"), "{text}");
     let evaluated: u64 = text
@@ -483,6 +543,10 @@ fn workers_in_another_network_namespace_join_over_a_veth_link() {
     let host_addr = "10.213.47.1";
     let ns = match NetNs::create(host_addr, "10.213.47.2") {
         Ok(ns) => ns,
+        // CI has root and `ip`: there a skip would hide a broken test, so it fails.
+        Err(why) if std::env::var_os("STICKSLIP_REQUIRE_NETNS").is_some() => {
+            panic!("STICKSLIP_REQUIRE_NETNS is set but no namespace could be made: {why}")
+        }
         Err(why) => {
             eprintln!("skipped: cannot create a network namespace here ({why})");
             return;

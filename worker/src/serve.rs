@@ -62,6 +62,9 @@ pub enum ExitReason {
     CoordinatorGone,
     /// No coordinator appeared within the connect timeout.
     NeverConnected,
+    /// The coordinator left (a shutdown, or lost) while an evaluation was still running: the
+    /// process must exit, since the evaluation thread cannot be stopped (no `--rejoin`).
+    LeftBusy,
 }
 
 /// Why the worker could not run.
@@ -87,7 +90,11 @@ struct Counters {
 /// files on its way out, as a coordinator does at its end.
 pub fn serve(opts: &ServeOptions) -> Result<ExitReason, ServeError> {
     if let Some(remote) = &opts.connect {
-        let bus = WorkerBus::connect(remote, &opts.study, opts.connect_timeout)?;
+        let bus = match WorkerBus::connect(remote, &opts.study, opts.connect_timeout) {
+            Ok(b) => b,
+            Err(TransportError::Interrupted) => return Ok(ExitReason::Terminated),
+            Err(e) => return Err(e.into()),
+        };
         return serve_on(opts, bus);
     }
     let ns = Namespace::new(&opts.study, &opts.root)?;
@@ -131,6 +138,7 @@ fn serve_on(opts: &ServeOptions, bus: WorkerBus) -> Result<ExitReason, ServeErro
     let mut heard_from_coordinator = false;
     let mut seen_coordinator = false;
     let mut warned_unheard = false;
+    let mut rejected: u64 = 0;
     let mut last_beat = Instant::now();
     loop {
         if bus.wait(opts.heartbeat)? == Wake::Terminate {
@@ -147,7 +155,13 @@ fn serve_on(opts: &ServeOptions, bus: WorkerBus) -> Result<ExitReason, ServeErro
             }
             Ok(Message::Shutdown) => shutdown = true,
             Ok(other) => tracing::warn!(?other, "unexpected message on the task channel"),
-            Err(e) => tracing::error!(worker = %bus.label(), "rejected frame: {e}"),
+            Err(e) => {
+                rejected += 1;
+                // The first few, then every power of two: a flood cannot flood the log.
+                if rejected <= 4 || rejected.is_power_of_two() {
+                    tracing::error!(worker = %bus.label(), rejected, "rejected frame: {e}");
+                }
+            }
         })?;
         if shutdown {
             return Ok(done(&counters, ExitReason::Shutdown));
@@ -196,8 +210,17 @@ fn serve_on(opts: &ServeOptions, bus: WorkerBus) -> Result<ExitReason, ServeErro
     }
 }
 
-/// Logs why the worker stops and how much it evaluated.
+/// Logs why the worker stops and how much it evaluated; a worker that leaves with an
+/// evaluation still running says so ([`ExitReason::LeftBusy`]).
 fn done(counters: &Counters, reason: ExitReason) -> ExitReason {
+    let busy = counters.in_flight.load(Ordering::SeqCst) > 0;
+    let reason = match reason {
+        ExitReason::Shutdown | ExitReason::CoordinatorGone if busy => {
+            tracing::warn!(?reason, "leaving with an evaluation still running");
+            ExitReason::LeftBusy
+        }
+        r => r,
+    };
     tracing::info!(
         ?reason,
         completed = counters.completed.load(Ordering::SeqCst),

@@ -258,7 +258,19 @@ impl RunArgs {
         if removed > 0 {
             tracing::info!(removed, "removed namespaces left by crashed runs");
         }
-        protocol::transport::Namespace::new(&study, &root).map_err(usage)
+        let ns = protocol::transport::Namespace::new(&study, &root).map_err(usage)?;
+        if let Some(endpoint) = &self.listen {
+            // Shown whatever the log level: remote workers need the study id to join. A
+            // wildcard address is not one they can connect to: name this host instead.
+            let endpoint = endpoint
+                .replace("tcp/0.0.0.0:", &format!("tcp/{}:", crate::lock::hostname()))
+                .replace("tcp/[::]:", &format!("tcp/{}:", crate::lock::hostname()));
+            eprintln!(
+                "remote workers join with: worker serve --connect {endpoint} --study {study} \
+                 (and the same --token or STICKSLIP_TOKEN)"
+            );
+        }
+        Ok(ns)
     }
 }
 

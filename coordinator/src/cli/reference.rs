@@ -102,7 +102,7 @@ pub(super) fn reference(
     eprintln!("{}: {} reference points", r.path.display(), r.x.len());
     if let Some(dir) = export {
         let provenance = serde_json::json!({
-            "command": std::env::args().collect::<Vec<_>>().join(" "),
+            "command": crate::lock::recorded_command_line(),
             "problem": crate::study::problem_to_json(&p),
             "size": size,
             "points_ok": r.x.len(),

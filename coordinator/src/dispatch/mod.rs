@@ -353,6 +353,9 @@ impl Dispatcher {
         for w in told {
             let _ = self.bus.send(w, &Message::Shutdown);
         }
+        // No remote worker may join us now (a `--rejoin` worker looks for the next
+        // coordinator at once).
+        self.bus.close_remote();
         let deadline = Instant::now() + grace;
         while !self.children.is_empty() && Instant::now() < deadline {
             self.children

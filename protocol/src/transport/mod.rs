@@ -94,6 +94,19 @@ pub enum TransportError {
     /// An empty or overlong token.
     #[error("the token must be 1-{} bytes", remote::MAX_TOKEN)]
     Token,
+    /// Nothing answered at a `--connect` endpoint within the connect timeout.
+    #[error("no coordinator reachable at {endpoint} within {seconds} s: {detail}")]
+    Unreachable {
+        /// The endpoint.
+        endpoint: String,
+        /// The timeout.
+        seconds: u64,
+        /// zenoh's last error.
+        detail: String,
+    },
+    /// SIGTERM or SIGINT arrived while connecting.
+    #[error("terminated by signal while connecting")]
+    Interrupted,
     /// The build has no zenoh transport.
     #[error(
         "this build has no network transport: rebuild with `cargo build --release --features \
@@ -336,6 +349,16 @@ impl Receiver {
     }
 }
 
+/// The worker a worker → coordinator message speaks for.
+pub(crate) fn claimed_worker(m: &Message) -> Option<u32> {
+    match m {
+        Message::Hello(h) => Some(h.worker_id),
+        Message::Heartbeat(h) => Some(h.worker_id),
+        Message::Result(r) => Some(r.worker_id),
+        Message::Task(_) | Message::Shutdown => None,
+    }
+}
+
 /// Why a wait returned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Wake {
@@ -380,6 +403,9 @@ fn take_owner(ns: &Namespace) -> Result<std::fs::File, TransportError> {
 
 /// The coordinator's end of the bus.
 pub struct CoordinatorBus {
+    /// Remote workers over zenoh, when listening. First, so that it is dropped (its port
+    /// released) before the owner lock below.
+    remote: Option<remote::Gateway>,
     ns: Namespace,
     /// The owner lock of the namespace, held for the bus's lifetime.
     _owner: std::fs::File,
@@ -387,8 +413,6 @@ pub struct CoordinatorBus {
     results: Receiver,
     tasks: Vec<Option<Sender>>,
     max_workers: usize,
-    /// Remote workers over zenoh, when listening.
-    remote: Option<remote::Gateway>,
 }
 
 impl CoordinatorBus {
@@ -506,7 +530,13 @@ impl CoordinatorBus {
         &self,
         mut f: impl FnMut(Result<Message, FrameError>),
     ) -> Result<(), TransportError> {
-        self.results.drain(&mut f)?;
+        // A local frame speaks for a local index only (remote ones are the gateway's to give).
+        self.results.drain(&mut |frame| match frame {
+            Ok(m) if claimed_worker(&m).is_some_and(|w| w as usize >= MAX_WORKERS) => f(Err(
+                FrameError::Refused("a local frame claiming a remote worker's index".into()),
+            )),
+            other => f(other),
+        })?;
         if let Some(g) = &self.remote {
             g.drain(&mut f);
         }
@@ -515,10 +545,10 @@ impl CoordinatorBus {
 
     /// Which of `started_separately` (workers this coordinator did not spawn) are known to be
     /// gone: a dead iceoryx2 node for a local one, a lost zenoh connection for a remote one.
-    pub fn gone(&self, started_separately: &[u32]) -> Vec<u32> {
+    pub fn gone(&mut self, started_separately: &[u32]) -> Vec<u32> {
         let mut gone = self
             .remote
-            .as_ref()
+            .as_mut()
             .map(remote::Gateway::take_lost)
             .unwrap_or_default();
         let local: Vec<u32> = started_separately
@@ -538,6 +568,12 @@ impl CoordinatorBus {
             }
         }
         gone
+    }
+
+    /// Stops listening for remote workers (after their shutdown messages were sent: zenoh
+    /// delivers what was put before closing), so that none joins a coordinator on its way out.
+    pub fn close_remote(&mut self) {
+        self.remote = None;
     }
 
     /// Removes the resources of dead nodes (crashed workers).

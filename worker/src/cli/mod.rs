@@ -179,13 +179,16 @@ fn serve(a: ServeArgs) -> Result<(), CliError> {
     o.heartbeat = std::time::Duration::from_millis(a.heartbeat_ms.max(10));
     o.connect_timeout = std::time::Duration::from_secs(a.connect_timeout);
     protocol::transport::Namespace::new(&o.study, &o.root).map_err(usage)?;
-    use crate::serve::ExitReason;
+    use crate::serve::{ExitReason, ServeError};
+    use protocol::transport::TransportError;
     let mut sessions = 0usize;
     loop {
         let reason = match crate::serve::serve(&o) {
             Ok(r) => r,
             // Nothing listening any more after a study we served: the job is over.
-            Err(_) if a.rejoin && sessions > 0 => ExitReason::NeverConnected,
+            Err(ServeError::Transport(TransportError::Unreachable { .. })) if sessions > 0 => {
+                ExitReason::NeverConnected
+            }
             Err(e) => return Err(run_err(e)),
         };
         match reason {
