@@ -306,6 +306,7 @@ fn garbage_on_the_study_key_expressions_is_rejected_and_the_grid_completes() {
             let to_c = Context {
                 direction: Direction::ToCoordinator,
                 study: &study.id,
+                coordinator: inj.coordinator(),
                 session: zid,
             };
             let to_w = Context {
@@ -417,7 +418,9 @@ fn studies_with_local_and_remote_workers_equal_local_ones() {
         )
     };
     let mut w = rejoining("w.log");
-    // The remote worker is SIGKILLed in the middle of the first study and replaced.
+    // Two more remote workers that stay: several sessions rejoin the second study at once.
+    let others: Vec<Child> = ["x1.log", "x2.log"].iter().map(|l| rejoining(l)).collect();
+    // The first remote worker is SIGKILLed in the middle of the first study and replaced.
     let journal = study.path("mixed/rep-01/journal.jsonl");
     let results = || {
         std::fs::read_to_string(&journal).map_or(0, |t| t.matches("\"kind\":\"result\"").count())
@@ -431,9 +434,18 @@ fn studies_with_local_and_remote_workers_equal_local_ones() {
     let w = rejoining("w2.log");
     let (status, err) = finish(mixed, Duration::from_secs(300));
     assert!(status.success(), "{err}");
-    let text = workers_exit(&study, vec![w], &["w2.log".into()], Duration::from_secs(30));
-    assert!(text.matches("reason=Shutdown").count() >= 2, "{text}");
-    assert!(text.contains("no further coordinator: leaving"), "{text}");
+    let mut all = vec![w];
+    all.extend(others);
+    let logs: Vec<String> = ["w2.log", "x1.log", "x2.log"].map(String::from).to_vec();
+    let text = workers_exit(&study, all, &logs, Duration::from_secs(30));
+    assert!(text.matches("reason=Shutdown").count() >= 5, "{text}");
+    assert_eq!(
+        text.matches("no further coordinator: leaving").count(),
+        3,
+        "{text}"
+    );
+    // Nothing of ours was refused: every rejoin found the right coordinator.
+    assert!(!err.contains("refused a frame"), "{err}");
     let evaluated: u64 = text
         .split("completed=")
         .skip(1)

@@ -62,8 +62,9 @@ pub enum ExitReason {
     CoordinatorGone,
     /// No coordinator appeared within the connect timeout.
     NeverConnected,
-    /// The coordinator left (a shutdown, or lost) while an evaluation was still running: the
-    /// process must exit, since the evaluation thread cannot be stopped (no `--rejoin`).
+    /// The coordinator asked us to stop while an evaluation was still running (it gave up on
+    /// a task that hangs): the process must exit, since the evaluation thread cannot be
+    /// stopped (no `--rejoin`; the exit code is 1).
     LeftBusy,
 }
 
@@ -119,7 +120,47 @@ pub fn serve(opts: &ServeOptions) -> Result<ExitReason, ServeError> {
 
 fn serve_on(opts: &ServeOptions, bus: WorkerBus) -> Result<ExitReason, ServeError> {
     let counters = Arc::new(Counters::default());
-    let tasks = spawn_evaluator(bus.result_link(), opts.index, counters.clone())?;
+    let (tasks, evaluator) = spawn_evaluator(bus.result_link(), opts.index, counters.clone())?;
+    let reason = serve_loop(opts, &bus, &tasks, &counters)?;
+    let busy = counters.in_flight.load(Ordering::SeqCst) > 0;
+    let reason = match reason {
+        ExitReason::Shutdown if busy => {
+            tracing::warn!("asked to stop with an evaluation still running");
+            ExitReason::LeftBusy
+        }
+        // A remote coordinator is gone (a lost link, a killed coordinator) while we evaluate:
+        // finish what we hold (its results go nowhere), then leave or rejoin with a clean
+        // slate. A local worker exits, which ends its evaluation with it.
+        ExitReason::CoordinatorGone if busy && bus.namespace().is_none() => {
+            drop(tasks);
+            tracing::info!("coordinator gone: finishing the evaluation in hand first");
+            loop {
+                if evaluator.is_finished() {
+                    break ExitReason::CoordinatorGone;
+                }
+                if bus.wait(Duration::from_millis(100))? == Wake::Terminate {
+                    break ExitReason::Terminated;
+                }
+            }
+        }
+        r => r,
+    };
+    tracing::info!(
+        ?reason,
+        completed = counters.completed.load(Ordering::SeqCst),
+        "worker stops"
+    );
+    Ok(reason)
+}
+
+/// The control loop: tasks to the evaluation thread, hellos and heartbeats out, and the
+/// coordinator's liveness; returns why it ended.
+fn serve_loop(
+    opts: &ServeOptions,
+    bus: &WorkerBus,
+    tasks: &mpsc::Sender<Task>,
+    counters: &Counters,
+) -> Result<ExitReason, ServeError> {
     let hello = Message::Hello(Hello {
         worker_id: opts.index,
         pid: std::process::id(),
@@ -142,7 +183,7 @@ fn serve_on(opts: &ServeOptions, bus: WorkerBus) -> Result<ExitReason, ServeErro
     let mut last_beat = Instant::now();
     loop {
         if bus.wait(opts.heartbeat)? == Wake::Terminate {
-            return Ok(done(&counters, ExitReason::Terminated));
+            return Ok(ExitReason::Terminated);
         }
         let mut shutdown = false;
         bus.drain(|frame| match frame {
@@ -164,7 +205,7 @@ fn serve_on(opts: &ServeOptions, bus: WorkerBus) -> Result<ExitReason, ServeErro
             }
         })?;
         if shutdown {
-            return Ok(done(&counters, ExitReason::Shutdown));
+            return Ok(ExitReason::Shutdown);
         }
         if last_beat.elapsed() >= opts.heartbeat {
             last_beat = Instant::now();
@@ -182,8 +223,12 @@ fn serve_on(opts: &ServeOptions, bus: WorkerBus) -> Result<ExitReason, ServeErro
             bus.send(&msg)?;
             if let Some(pid) = opts.coordinator_pid {
                 if std::os::unix::process::parent_id() != pid {
-                    return Ok(done(&counters, ExitReason::CoordinatorGone));
+                    return Ok(ExitReason::CoordinatorGone);
                 }
+            }
+            if bus.coordinator_gone() {
+                // Seen and gone, however briefly: a remote coordinator never comes back.
+                return Ok(ExitReason::CoordinatorGone);
             }
             let alive = bus.coordinator_alive();
             if alive {
@@ -202,31 +247,12 @@ fn serve_on(opts: &ServeOptions, bus: WorkerBus) -> Result<ExitReason, ServeErro
                     );
                 }
             } else if seen_coordinator {
-                return Ok(done(&counters, ExitReason::CoordinatorGone));
+                return Ok(ExitReason::CoordinatorGone);
             } else if started.elapsed() > opts.connect_timeout {
-                return Ok(done(&counters, ExitReason::NeverConnected));
+                return Ok(ExitReason::NeverConnected);
             }
         }
     }
-}
-
-/// Logs why the worker stops and how much it evaluated; a worker that leaves with an
-/// evaluation still running says so ([`ExitReason::LeftBusy`]).
-fn done(counters: &Counters, reason: ExitReason) -> ExitReason {
-    let busy = counters.in_flight.load(Ordering::SeqCst) > 0;
-    let reason = match reason {
-        ExitReason::Shutdown | ExitReason::CoordinatorGone if busy => {
-            tracing::warn!(?reason, "leaving with an evaluation still running");
-            ExitReason::LeftBusy
-        }
-        r => r,
-    };
-    tracing::info!(
-        ?reason,
-        completed = counters.completed.load(Ordering::SeqCst),
-        "worker stops"
-    );
-    reason
 }
 
 /// Starts the evaluation thread, which owns its own results publisher; returns once that
@@ -235,10 +261,10 @@ fn spawn_evaluator(
     link: ResultLink,
     index: u32,
     counters: Arc<Counters>,
-) -> Result<mpsc::Sender<Task>, ServeError> {
+) -> Result<(mpsc::Sender<Task>, std::thread::JoinHandle<()>), ServeError> {
     let (task_tx, task_rx) = mpsc::channel::<Task>();
     let (ready_tx, ready_rx) = mpsc::channel::<Result<(), String>>();
-    std::thread::Builder::new()
+    let handle = std::thread::Builder::new()
         .name(format!("eval-{index}"))
         .spawn(move || {
             let sender = match link.open() {
@@ -258,16 +284,17 @@ fn spawn_evaluator(
                     tracing::error!(task = task.task_id, "evaluation panicked; exiting");
                     std::process::exit(70);
                 };
+                // The evaluation is over: no longer in flight, whatever the send does.
+                counters.in_flight.fetch_sub(1, Ordering::SeqCst);
+                counters.completed.fetch_add(1, Ordering::SeqCst);
                 if let Err(e) = sender.send(&Message::Result(result)) {
                     tracing::error!(task = task.task_id, "cannot send result: {e}");
                 }
-                counters.in_flight.fetch_sub(1, Ordering::SeqCst);
-                counters.completed.fetch_add(1, Ordering::SeqCst);
             }
         })
         .map_err(|e| ServeError::EvalThread(e.to_string()))?;
     match ready_rx.recv() {
-        Ok(Ok(())) => Ok(task_tx),
+        Ok(Ok(())) => Ok((task_tx, handle)),
         Ok(Err(e)) => Err(ServeError::EvalThread(e)),
         Err(_) => Err(ServeError::EvalThread("exited before start".into())),
     }

@@ -122,6 +122,15 @@ impl WorkerBus {
         }
     }
 
+    /// Whether the coordinator was there and is gone for good: a remote worker's
+    /// coordinator session ended (a local worker goes by [`WorkerBus::coordinator_alive`]).
+    pub fn coordinator_gone(&self) -> bool {
+        match &self.inner {
+            WorkerSide::Local { .. } => false,
+            WorkerSide::Remote(r) => r.coordinator_gone(),
+        }
+    }
+
     /// Whether the coordinator is alive: its iceoryx2 node, or its zenoh liveliness token.
     pub fn coordinator_alive(&self) -> bool {
         match &self.inner {

@@ -134,7 +134,9 @@ pub fn init_logging() {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
-                tracing_subscriber::EnvFilter::new("warn,iceoryx2_bb_loggers=error")
+                // zenoh warns at every failed connection attempt (one a second while a worker
+                // waits for its coordinator): its errors only, unless RUST_LOG asks.
+                tracing_subscriber::EnvFilter::new("warn,iceoryx2_bb_loggers=error,zenoh=error")
             }),
         )
         .with_writer(std::io::stderr)
@@ -203,9 +205,19 @@ fn serve(a: ServeArgs) -> Result<(), CliError> {
                     a.connect_timeout
                 )))
             }
+            ExitReason::LeftBusy => {
+                return Err(run_err(anyhow::anyhow!(
+                    "the coordinator asked this worker to stop while an evaluation was still \
+                     running (it gave up on a task that takes too long): exiting, since the \
+                     evaluation cannot be stopped"
+                )))
+            }
             ExitReason::Shutdown | ExitReason::CoordinatorGone if a.rejoin => {
                 sessions += 1;
                 tracing::info!(sessions, "study over: waiting for the next coordinator");
+                // Let the finished coordinator close its endpoint, so as not to join it on
+                // its way out.
+                std::thread::sleep(std::time::Duration::from_millis(500));
             }
             _ => return Ok(()),
         }

@@ -1,14 +1,17 @@
 //! The zenoh leg's envelope: `SSZ2` + a 32-byte HMAC-SHA3-256 tag + one codec frame. The tag
-//! is keyed by the study's token and covers the direction, the study id, the session id of
-//! the key expression the payload is put on, and the frame, so that
+//! is keyed by the study's token and covers the direction, the study id, the coordinator's
+//! zenoh session id (random per listening session), the worker's session id (the key
+//! expression the payload is put on), and the frame, so that
 //! - the token never crosses the network (a subscriber learns nothing it can reuse);
-//! - a payload cannot be moved to another study, another session's key or the other
-//!   direction;
+//! - a payload cannot be moved to another study, another worker's key, the other direction,
+//!   or another coordinator session (a later phase of the same study and token);
 //! - a frame cannot be altered.
 //!
-//! Replaying a captured payload on its own key is possible and harmless: tasks are pure
-//! functions of their contents, a repeated result is a duplicate, a repeated hello or
-//! heartbeat changes nothing, and a session's shutdown is sent once, at its end.
+//! Replaying a captured payload on its own key within the same coordinator session is
+//! possible and harmless: tasks are pure functions of their contents, a repeated result is a
+//! duplicate or stale (the ledger takes one result per task attempt, from its holder), a
+//! repeated hello or heartbeat changes nothing, and a session's shutdown is sent once, at its
+//! end.
 
 use hmac::{Hmac, Mac};
 use sha3::Sha3_256;
@@ -38,6 +41,8 @@ pub struct Context<'a> {
     pub direction: Direction,
     /// The study id.
     pub study: &'a str,
+    /// The coordinator's zenoh session id.
+    pub coordinator: &'a str,
     /// The worker's session id (the last chunk of the key expression).
     pub session: &'a str,
 }
@@ -50,6 +55,8 @@ fn mac(token: &[u8], ctx: &Context<'_>, frame: &[u8]) -> Hmac<Sha3_256> {
         Direction::ToCoordinator => b"w2c\0",
     });
     m.update(ctx.study.as_bytes());
+    m.update(b"\0");
+    m.update(ctx.coordinator.as_bytes());
     m.update(b"\0");
     m.update(ctx.session.as_bytes());
     m.update(b"\0");
@@ -83,6 +90,7 @@ mod tests {
     const CTX: Context<'static> = Context {
         direction: Direction::ToCoordinator,
         study: "s1",
+        coordinator: "c0de",
         session: "f00d",
     };
 
@@ -105,6 +113,10 @@ mod tests {
             },
             Context { study: "s2", ..CTX },
             Context {
+                coordinator: "c0df",
+                ..CTX
+            },
+            Context {
                 session: "beef",
                 ..CTX
             },
@@ -121,7 +133,7 @@ mod tests {
     }
 
     /// RFC 2104 HMAC over SHA3-256, checked against an independent computation (Python's
-    /// `hmac.new(b"key", b"w2c\0s1\0f00d\0frame", hashlib.sha3_256)`).
+    /// `hmac.new(b"key", b"w2c\0s1\0c0de\0f00d\0frame", hashlib.sha3_256)`).
     #[test]
     fn the_tag_is_standard_hmac_sha3_256() {
         let sealed = seal(b"key", &CTX, b"frame");
@@ -129,5 +141,5 @@ mod tests {
         assert_eq!(hex, EXPECTED_TAG);
     }
 
-    const EXPECTED_TAG: &str = "ca846b6d34ba306630d2033d21215e8d20b08fc8a289342815c601bde3d96390";
+    const EXPECTED_TAG: &str = "3541e3954ebed61d6edca447aea9500b405e3ef40fce8cf0ae3a02c7fd3f5cab";
 }

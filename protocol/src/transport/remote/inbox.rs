@@ -15,6 +15,7 @@ const LOGGED_REFUSALS: usize = 8;
 #[derive(Debug)]
 pub(crate) struct Inbox {
     study: String,
+    coordinator: String,
     token: Vec<u8>,
     frames: VecDeque<Message>,
     /// Frames that verified but did not decode (only a token holder can send them).
@@ -32,9 +33,12 @@ pub(crate) struct Inbox {
 pub(crate) const MAX_PAYLOAD: usize = crate::transport::MAX_FRAME + envelope::OVERHEAD;
 
 impl Inbox {
-    pub(crate) fn new(study: &str, token: &[u8]) -> Self {
+    /// The inbox of study `study` for the coordinator whose zenoh session id is
+    /// `coordinator`.
+    pub(crate) fn new(study: &str, coordinator: &str, token: &[u8]) -> Self {
         Self {
             study: study.to_owned(),
+            coordinator: coordinator.to_owned(),
             token: token.to_vec(),
             frames: VecDeque::new(),
             undecodable: VecDeque::new(),
@@ -79,6 +83,7 @@ impl Inbox {
         let ctx = Context {
             direction: Direction::ToCoordinator,
             study: &self.study,
+            coordinator: &self.coordinator,
             session,
         };
         let Some(frame) = envelope::unseal(&self.token, &ctx, bytes) else {
@@ -169,14 +174,20 @@ mod tests {
     use crate::messages::{Capabilities, Heartbeat, Hello};
 
     const STUDY: &str = "s1";
+    const COORD: &str = "c0de";
     const TOKEN: &[u8] = b"token";
     const A: &str = "aaaa";
     const B: &str = "bbbb";
 
     fn sealed(session: &str, token: &[u8], msg: &Message) -> Vec<u8> {
+        sealed_for(COORD, session, token, msg)
+    }
+
+    fn sealed_for(coordinator: &str, session: &str, token: &[u8], msg: &Message) -> Vec<u8> {
         let ctx = Context {
             direction: Direction::ToCoordinator,
             study: STUDY,
+            coordinator,
             session,
         };
         envelope::seal(token, &ctx, &codec::encode(msg).unwrap())
@@ -214,7 +225,7 @@ mod tests {
 
     #[test]
     fn sessions_get_their_own_indices_and_cannot_claim_others() {
-        let mut inbox = Inbox::new(STUDY, TOKEN);
+        let mut inbox = Inbox::new(STUDY, COORD, TOKEN);
         inbox.accept(A, &sealed(A, TOKEN, &hello(0)));
         inbox.accept(B, &sealed(B, TOKEN, &hello(0)));
         // B claims A's index in its heartbeat: the claim is overwritten with B's own.
@@ -234,18 +245,19 @@ mod tests {
 
     #[test]
     fn payloads_without_the_token_or_out_of_place_are_refused() {
-        let mut inbox = Inbox::new(STUDY, TOKEN);
+        let mut inbox = Inbox::new(STUDY, COORD, TOKEN);
         inbox.accept(A, &sealed(A, b"wrong", &hello(0))); // wrong token
         inbox.accept(A, &codec::encode(&hello(0)).unwrap()); // no envelope
         inbox.accept(B, &sealed(A, TOKEN, &hello(0))); // A's payload on B's key
         inbox.accept("*", &sealed("*", TOKEN, &hello(0))); // not a session id
         inbox.accept(A, &sealed(A, TOKEN, &beat(0))); // a heartbeat before any hello
         inbox.accept(A, &vec![0u8; MAX_PAYLOAD + 1]); // oversized
+        inbox.accept(A, &sealed_for("c0df", A, TOKEN, &hello(0))); // an earlier coordinator's
         let (ok, err) = drained(&mut inbox);
         assert!(ok.is_empty(), "{ok:?}");
         assert_eq!(err.len(), 1, "one summary: {err:?}");
         assert!(
-            matches!(&err[0], FrameError::Refused(s) if s.starts_with("6 frame(s)")),
+            matches!(&err[0], FrameError::Refused(s) if s.starts_with("7 frame(s)")),
             "{err:?}"
         );
         assert_eq!(inbox.session_of(REMOTE_BASE), None, "nobody joined");
@@ -255,10 +267,11 @@ mod tests {
 
     #[test]
     fn a_verified_frame_that_does_not_decode_is_reported() {
-        let mut inbox = Inbox::new(STUDY, TOKEN);
+        let mut inbox = Inbox::new(STUDY, COORD, TOKEN);
         let ctx = Context {
             direction: Direction::ToCoordinator,
             study: STUDY,
+            coordinator: COORD,
             session: A,
         };
         inbox.accept(A, &envelope::seal(TOKEN, &ctx, b"SSLP\x63\x00garbage"));
@@ -269,7 +282,7 @@ mod tests {
 
     #[test]
     fn a_lost_session_is_reported_once_and_never_taken_back() {
-        let mut inbox = Inbox::new(STUDY, TOKEN);
+        let mut inbox = Inbox::new(STUDY, COORD, TOKEN);
         inbox.accept(A, &sealed(A, TOKEN, &hello(0)));
         inbox.accept(A, &sealed(A, TOKEN, &beat(0)));
         // Lost before the coordinator drained: its pending frames go too, so a hello cannot

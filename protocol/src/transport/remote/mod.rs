@@ -6,12 +6,13 @@
 //! network never see each other's traffic:
 //! - `c2w/<zid>`: coordinator → the remote worker whose zenoh session id is `<zid>`;
 //! - `w2c/<zid>`: that worker → coordinator;
-//! - `alive/coordinator` and `alive/w/<zid>`: liveliness tokens; zenoh drops them when a
+//! - `alive/coordinator/<zid>` and `alive/w/<zid>`: liveliness tokens; zenoh drops them when a
 //!   session's connection is lost, which is how each side notices the other's death (a
 //!   remote worker cannot be watched by PID or by iceoryx2 node).
 //!
 //! Every payload is an *envelope* (module `envelope`): one codec frame behind a MAC keyed by the
-//! study's token over the direction, the study id and the session id of the key it is put on.
+//! study's token over the direction, the study id, the coordinator's session id (random per
+//! listening session) and the worker's session id of the key it is put on.
 //! The token itself never crosses the network; a payload whose MAC does not verify is refused
 //! and counted, never decoded, and one session cannot speak for another (its session id is
 //! in the MAC). TCP is not encrypted: anyone who can reach the port may *read* the frames
@@ -110,9 +111,13 @@ impl Keys {
     pub fn all_to_coordinator(&self) -> String {
         format!("{}/w2c/*", self.base)
     }
-    /// The coordinator's liveliness token.
-    pub fn coordinator_alive(&self) -> String {
-        format!("{}/alive/coordinator", self.base)
+    /// The liveliness token of the coordinator whose zenoh session id is `zid`.
+    pub fn coordinator_alive(&self, zid: &str) -> String {
+        format!("{}/alive/coordinator/{zid}", self.base)
+    }
+    /// Every coordinator's liveliness token.
+    pub fn any_coordinator_alive(&self) -> String {
+        format!("{}/alive/coordinator/*", self.base)
     }
     /// Worker `zid`'s liveliness token.
     pub fn worker_alive(&self, zid: &str) -> String {
@@ -219,6 +224,9 @@ mod absent {
             match *self {}
         }
         pub(crate) fn coordinator_alive(&self) -> bool {
+            match *self {}
+        }
+        pub(crate) fn coordinator_gone(&self) -> bool {
             match *self {}
         }
     }

@@ -84,13 +84,15 @@ pub(crate) struct Gateway {
     session: Session,
     keys: Keys,
     study: String,
+    zid: String,
     token: Arc<[u8]>,
     inbox: Arc<Mutex<Inbox>>,
     publishers: HashMap<u32, (String, Publisher<'static>)>,
     _frames: Subscriber<()>,
     _workers: Subscriber<()>,
-    _alive: LivelinessToken,
+    alive: Option<LivelinessToken>,
     stop: Arc<AtomicBool>,
+    poke: mpsc::Sender<()>,
     waker: Option<std::thread::JoinHandle<()>>,
 }
 
@@ -108,7 +110,8 @@ impl Gateway {
         let session = zenoh::open(cfg)
             .wait()
             .map_err(zerr(format!("listening on {}", opts.endpoint)))?;
-        let inbox = Arc::new(Mutex::new(Inbox::new(ns.study(), &token)));
+        let zid = session.zid().to_string();
+        let inbox = Arc::new(Mutex::new(Inbox::new(ns.study(), &zid, &token)));
         let stop = Arc::new(AtomicBool::new(false));
         let (wake_tx, wake_rx) = mpsc::channel::<()>();
         let waker = spawn_waker(ns, results_event, wake_rx, stop.clone())?;
@@ -129,7 +132,7 @@ impl Gateway {
             })
             .wait()
             .map_err(zerr("subscribing to the workers' frames"))?;
-        let (ib, tx) = (inbox.clone(), wake_tx);
+        let (ib, tx) = (inbox.clone(), wake_tx.clone());
         let workers = session
             .liveliness()
             .declare_subscriber(keys.all_workers_alive())
@@ -146,7 +149,7 @@ impl Gateway {
             .map_err(zerr("watching the workers' liveliness"))?;
         let alive = session
             .liveliness()
-            .declare_token(keys.coordinator_alive())
+            .declare_token(keys.coordinator_alive(&zid))
             .wait()
             .map_err(zerr("declaring the coordinator's liveliness"))?;
         tracing::info!(endpoint = %opts.endpoint, study = ns.study(), "listening for remote workers");
@@ -154,13 +157,15 @@ impl Gateway {
             session,
             keys,
             study: ns.study().to_owned(),
+            zid,
             token,
             inbox,
             publishers: HashMap::new(),
             _frames: frames,
             _workers: workers,
-            _alive: alive,
+            alive: Some(alive),
             stop,
+            poke: wake_tx,
             waker: Some(waker),
         })
     }
@@ -199,6 +204,7 @@ impl Gateway {
         let ctx = Context {
             direction: Direction::ToWorker,
             study: &self.study,
+            coordinator: &self.zid,
             session: zid,
         };
         p.put(envelope::seal(&self.token, &ctx, frame))
@@ -228,7 +234,14 @@ impl Gateway {
 
 impl Drop for Gateway {
     fn drop(&mut self) {
+        // Withdraw our liveliness token first: the workers see the coordinator go at once
+        // and none joins it on its way out. Then stop the waker without waiting for its
+        // timeout; the session closes (delivering what was put) when the fields drop.
+        if let Some(t) = self.alive.take() {
+            let _ = t.undeclare().wait();
+        }
         self.stop.store(true, Ordering::SeqCst);
+        let _ = self.poke.send(());
         if let Some(h) = self.waker.take() {
             let _ = h.join();
         }
@@ -291,6 +304,7 @@ pub(crate) struct RemoteSender {
     publisher: Arc<Publisher<'static>>,
     token: Arc<[u8]>,
     study: Arc<str>,
+    coordinator: Arc<str>,
     zid: Arc<str>,
 }
 
@@ -300,6 +314,7 @@ impl RemoteSender {
         let ctx = Context {
             direction: Direction::ToCoordinator,
             study: &self.study,
+            coordinator: &self.coordinator,
             session: &self.zid,
         };
         self.publisher
@@ -314,6 +329,7 @@ pub(crate) struct RemoteWorker {
     _session: Session,
     zid: String,
     study: String,
+    coordinator_zid: String,
     token: Arc<[u8]>,
     sender: RemoteSender,
     frames: Subscriber<FifoChannelHandler<Sample>>,
@@ -324,7 +340,8 @@ pub(crate) struct RemoteWorker {
 }
 
 /// Opens a client session to `endpoint`, retrying until `timeout`; gives up early on SIGTERM.
-fn connect_session(endpoint: &str, timeout: Duration) -> Result<Session, TransportError> {
+/// Returns the session and the zenoh id of the router it is connected to (the coordinator).
+fn connect_session(endpoint: &str, timeout: Duration) -> Result<(Session, String), TransportError> {
     let deadline = Instant::now() + timeout;
     loop {
         if crate::transport::termination_requested() {
@@ -333,7 +350,21 @@ fn connect_session(endpoint: &str, timeout: Duration) -> Result<Session, Transpo
         let left = deadline.saturating_duration_since(Instant::now());
         let cfg = config("client", None, Some(endpoint), left.min(ATTEMPT))?;
         match zenoh::open(cfg).wait() {
-            Ok(s) => return Ok(s),
+            Ok(s) => {
+                // A client has exactly one router: its peer on the connection.
+                let router = s.info().routers_zid().wait().next();
+                match router {
+                    Some(r) => return Ok((s, r.to_string())),
+                    None if Instant::now() >= deadline => {
+                        return Err(TransportError::Unreachable {
+                            endpoint: endpoint.to_owned(),
+                            seconds: timeout.as_secs(),
+                            detail: "connected, but to no router".into(),
+                        })
+                    }
+                    None => continue,
+                }
+            }
             Err(e) if Instant::now() >= deadline => {
                 return Err(TransportError::Unreachable {
                     endpoint: endpoint.to_owned(),
@@ -353,7 +384,7 @@ impl RemoteWorker {
         connect_timeout: Duration,
     ) -> Result<Self, TransportError> {
         let keys = Keys::new(study);
-        let session = connect_session(&opts.endpoint, connect_timeout)?;
+        let (session, coordinator_zid) = connect_session(&opts.endpoint, connect_timeout)?;
         let zid = session.zid().to_string();
         let token: Arc<[u8]> = opts.token.as_bytes().into();
         let frames = session
@@ -367,18 +398,20 @@ impl RemoteWorker {
             .wait()
             .map_err(zerr("publisher to the coordinator"))?;
         let coordinator = Arc::new(AtomicU8::new(UNKNOWN));
-        let c = coordinator.clone();
+        let (c, ours) = (coordinator.clone(), coordinator_zid.clone());
         let watch = session
             .liveliness()
-            .declare_subscriber(keys.coordinator_alive())
+            .declare_subscriber(keys.any_coordinator_alive())
             .history(true)
             .callback(move |s: Sample| {
-                if s.kind() == SampleKind::Put {
-                    // Once gone, always gone: zenoh may reconnect this session, but the
-                    // coordinator has written it off; the worker must come back as a new
-                    // session (`--rejoin`).
+                let theirs = last_chunk(s.key_expr().as_str());
+                if s.kind() == SampleKind::Put && theirs == ours {
                     let _ = c.compare_exchange(UNKNOWN, ALIVE, Ordering::SeqCst, Ordering::SeqCst);
-                } else {
+                } else if theirs == ours || s.kind() == SampleKind::Put {
+                    // Ours went, or zenoh reconnected this session to another coordinator
+                    // (a later phase on the same endpoint). Once gone, always gone: the
+                    // coordinator has written this session off (and our envelopes name the
+                    // old one); the worker comes back as a new session (`--rejoin`).
                     c.store(GONE, Ordering::SeqCst);
                 }
             })
@@ -396,10 +429,12 @@ impl RemoteWorker {
                 publisher: Arc::new(publisher),
                 token: token.clone(),
                 study: study.into(),
+                coordinator: coordinator_zid.as_str().into(),
                 zid: zid.as_str().into(),
             },
             zid,
             study: study.to_owned(),
+            coordinator_zid,
             token,
             frames,
             pending: Mutex::new(VecDeque::new()),
@@ -456,6 +491,7 @@ impl RemoteWorker {
         let ctx = Context {
             direction: Direction::ToWorker,
             study: &self.study,
+            coordinator: &self.coordinator_zid,
             session: &self.zid,
         };
         for s in batch {
@@ -477,22 +513,35 @@ impl RemoteWorker {
     pub(crate) fn coordinator_alive(&self) -> bool {
         self.coordinator.load(Ordering::SeqCst) == ALIVE
     }
+
+    /// Whether the coordinator was seen and is gone (for good: see `connect`).
+    pub(crate) fn coordinator_gone(&self) -> bool {
+        self.coordinator.load(Ordering::SeqCst) == GONE
+    }
 }
 
 /// Raw access to a study's key expressions for fault-injection tests: a client session
 /// that puts arbitrary payloads where workers or the coordinator would.
 pub struct Injector {
     session: Session,
+    coordinator: String,
     keys: Keys,
 }
 
 impl Injector {
     /// Connects to `endpoint` for study `study`.
     pub fn connect(endpoint: &str, study: &str) -> Result<Self, TransportError> {
+        let (session, coordinator) = connect_session(endpoint, Duration::from_secs(10))?;
         Ok(Self {
-            session: connect_session(endpoint, Duration::from_secs(10))?,
+            session,
+            coordinator,
             keys: Keys::new(study),
         })
+    }
+
+    /// The zenoh session id of the coordinator it is connected to.
+    pub fn coordinator(&self) -> &str {
+        &self.coordinator
     }
 
     /// Puts `payload` on the key of worker session `session` towards the coordinator.
