@@ -26,6 +26,22 @@ pub fn bin(name: &str) -> PathBuf {
     path
 }
 
+/// How the tests run a binary in the background: no input, no standard output, and the
+/// standard error (its log) piped for [`finish`] to return.
+pub trait Background {
+    /// Sets those three streams.
+    fn background(&mut self) -> &mut Self;
+}
+
+impl Background for Command {
+    fn background(&mut self) -> &mut Self {
+        use std::process::Stdio;
+        self.stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+    }
+}
+
 /// Runs a binary with arguments and returns its output.
 pub fn run(name: &str, args: &[&str]) -> Output {
     Command::new(bin(name))

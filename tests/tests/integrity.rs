@@ -3,9 +3,9 @@
 //! instead of doubling them. Each test checks the command, its exit code, its message and
 //! that no file changed.
 
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::Duration;
-use stickslip_tests::{bin, finish, read_csv, wait_until, Study};
+use stickslip_tests::{bin, finish, read_csv, wait_until, Background, Study};
 
 /// A quick sticking-time grid (no LLE) into `out` with extra arguments.
 fn grid(study: &Study, out: &str, n: usize, extra: &[&str]) -> Command {
@@ -17,9 +17,7 @@ fn grid(study: &Study, out: &str, n: usize, extra: &[&str]) -> Command {
         .arg(study.path(out))
         .args(study.coordinator_args())
         .args(extra)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped());
+        .background();
     c
 }
 
@@ -82,9 +80,7 @@ fn a_second_grid_on_the_same_output_is_refused() {
         .args(["--workers", "1", "--quiet", "-o"])
         .arg(s.path("y.csv"))
         .args(s2.coordinator_args())
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped());
+        .background();
     let (status, err) = finish(second.spawn().unwrap(), Duration::from_secs(60));
     assert!(!status.success(), "the second grid ran: {err}");
     assert!(
@@ -109,9 +105,7 @@ fn a_second_process_on_a_study_folder_is_refused() {
     run.args(["run", "--problem", "P1", "--workers", "1", "--quiet", "-o"])
         .arg(&dir)
         .args(s.coordinator_args())
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped());
+        .background();
     let first = run.spawn().unwrap();
     assert!(
         wait_until(Duration::from_secs(60), || dir
@@ -126,9 +120,7 @@ fn a_second_process_on_a_study_folder_is_refused() {
         .arg(&dir)
         .args(s2.coordinator_args())
         .args(["--workers", "1", "--quiet"])
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped());
+        .background();
     let (status, err) = finish(resume.spawn().unwrap(), Duration::from_secs(60));
     assert!(!status.success(), "the second process ran: {err}");
     assert!(err.contains("being written by another process"), "{err}");
@@ -296,9 +288,7 @@ fn a_worker_binary_that_cannot_serve_stops_the_run_and_worker_wait_is_honoured()
         .arg(s.path("study"))
         .args(["--study", &s.id, "--root"])
         .arg(s.root())
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
+        .background()
         .spawn()
         .unwrap();
     let (status, err) = finish(child, Duration::from_secs(45));

@@ -15,7 +15,7 @@ use std::collections::HashSet;
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
-use stickslip_tests::{bin, finish, read_csv, signal, wait_until, Study};
+use stickslip_tests::{bin, finish, read_csv, signal, wait_until, Background, Study};
 
 /// A free loopback port (bound and released: another process could take it in between,
 /// which would make the coordinator fail loudly, not the test pass wrongly).
@@ -386,9 +386,7 @@ fn studies_with_local_and_remote_workers_equal_local_ones() {
         .args(study.coordinator_args())
         .args(extra)
         .env("RUST_LOG", "info")
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped());
+        .background();
         c
     };
     let local = run("local", &["--workers", "2"]).spawn().unwrap();

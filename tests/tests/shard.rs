@@ -2,9 +2,9 @@
 //! `coordinator merge` reproduce the unsharded grid's values byte for byte, and merges of
 //! shards that do not make one complete plan are refused.
 
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::Duration;
-use stickslip_tests::{bin, finish, Study};
+use stickslip_tests::{bin, finish, Background, Study};
 
 /// A 40-point TPLHD over (K1, K2) with the LLE, into `out`.
 fn grid(study: &Study, out: &str, extra: &[&str]) -> Command {
@@ -15,9 +15,7 @@ fn grid(study: &Study, out: &str, extra: &[&str]) -> Command {
         .arg(study.path(out))
         .args(study.coordinator_args())
         .args(extra)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped());
+        .background();
     c
 }
 
@@ -27,9 +25,7 @@ fn merge(study: &Study, out: &str, shards: &[&str]) -> (bool, String) {
         .arg("-o")
         .arg(study.path(out))
         .args(shards.iter().map(|s| study.path(s)))
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
+        .background()
         .spawn()
         .unwrap();
     let (status, err) = finish(child, Duration::from_secs(60));
@@ -89,9 +85,7 @@ fn four_shards_merged_reproduce_the_unsharded_grid() {
         ])
         .arg(s.path("other-1.csv"))
         .args(s.coordinator_args())
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
+        .background()
         .spawn()
         .unwrap();
     let (status, err) = finish(other, Duration::from_secs(300));

@@ -5,7 +5,7 @@ use std::collections::HashMap;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-use stickslip_tests::{bin, kill_children_at_progress, signal, wait_until, Study};
+use stickslip_tests::{bin, kill_children_at_progress, signal, wait_until, Background, Study};
 
 const PROBLEM: &str = r#"
 name = "T2"
@@ -31,9 +31,7 @@ fn coordinator(study: &Study, args: &[&str]) -> Command {
     c.args(args)
         .args(study.coordinator_args())
         .args(["--quiet", "--workers", "2"])
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped());
+        .background();
     c
 }
 

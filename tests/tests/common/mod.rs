@@ -6,8 +6,8 @@
 use dynamics::eval::{evaluate, EvalSettings};
 use dynamics::params::{ParamName, RawParams};
 use std::collections::HashSet;
-use std::process::{Command, Stdio};
-use stickslip_tests::{bin, Row, Study};
+use std::process::Command;
+use stickslip_tests::{bin, Background, Row, Study};
 
 /// Shortened Lyapunov averaging keeps the grids quick; the values must still be exactly
 /// those of an in-process evaluation with the same settings.
@@ -30,9 +30,7 @@ pub fn grid_cmd(study: &Study, out: &str, n: usize, workers: usize, extra: &[&st
         .arg(study.path(out))
         .args(study.coordinator_args())
         .args(extra)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped());
+        .background();
     c
 }
 
