@@ -453,7 +453,7 @@ impl CoordinatorBus {
                 other => other,
             })?;
         let remote = match listen {
-            Some(opts) => Some(remote::Gateway::listen(ns, opts, &ns.results_service())?),
+            Some(opts) => Some(remote::Gateway::listen(ns, opts)?),
             None => None,
         };
         Ok(Self {

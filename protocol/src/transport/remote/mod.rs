@@ -174,11 +174,7 @@ mod absent {
     /// Never constructed in this build.
     pub(crate) enum Gateway {}
     impl Gateway {
-        pub(crate) fn listen(
-            _: &Namespace,
-            _: &RemoteOptions,
-            _: &str,
-        ) -> Result<Self, TransportError> {
+        pub(crate) fn listen(_: &Namespace, _: &RemoteOptions) -> Result<Self, TransportError> {
             Err(missing())
         }
         pub(crate) fn send(&mut self, _: u32, _: &Message) -> Result<(), TransportError> {

@@ -97,13 +97,9 @@ pub(crate) struct Gateway {
 }
 
 impl Gateway {
-    /// Listens on `opts.endpoint` for the study of `ns`; `results_event` is the service
-    /// whose listener the coordinator blocks on.
-    pub(crate) fn listen(
-        ns: &Namespace,
-        opts: &RemoteOptions,
-        results_event: &str,
-    ) -> Result<Self, TransportError> {
+    /// Listens on `opts.endpoint` for the study of `ns`, waking the coordinator's wait on
+    /// the results service of `ns`.
+    pub(crate) fn listen(ns: &Namespace, opts: &RemoteOptions) -> Result<Self, TransportError> {
         let keys = Keys::new(ns.study());
         let token: Arc<[u8]> = opts.token.as_bytes().into();
         let cfg = config("router", Some(&opts.endpoint), None, Duration::ZERO)?;
@@ -114,7 +110,7 @@ impl Gateway {
         let inbox = Arc::new(Mutex::new(Inbox::new(ns.study(), &zid, &token)));
         let stop = Arc::new(AtomicBool::new(false));
         let (wake_tx, wake_rx) = mpsc::channel::<()>();
-        let waker = spawn_waker(ns, results_event, wake_rx, stop.clone())?;
+        let waker = spawn_waker(ns, wake_rx, stop.clone())?;
         let (ib, tx) = (inbox.clone(), wake_tx.clone());
         let frames = session
             .declare_subscriber(keys.all_to_coordinator())
@@ -252,12 +248,11 @@ impl Drop for Gateway {
 /// are not `Send`, so it owns its node and notifier); ends with the gateway.
 fn spawn_waker(
     ns: &Namespace,
-    results_event: &str,
     rx: mpsc::Receiver<()>,
     stop: Arc<AtomicBool>,
 ) -> Result<std::thread::JoinHandle<()>, TransportError> {
     let (ready_tx, ready_rx) = mpsc::channel::<Result<(), TransportError>>();
-    let (ns, name) = (ns.clone(), results_event.to_owned());
+    let (ns, name) = (ns.clone(), ns.results_service());
     let failed = |detail: String| TransportError::Zenoh {
         what: "starting the gateway's waker thread".into(),
         detail,
@@ -309,14 +304,19 @@ pub(crate) struct RemoteSender {
 }
 
 impl RemoteSender {
-    pub(crate) fn send(&self, msg: &Message) -> Result<(), TransportError> {
-        let frame = codec::encode(msg)?;
-        let ctx = Context {
-            direction: Direction::ToCoordinator,
+    /// What this worker's envelopes bind, one way or the other.
+    fn context(&self, direction: Direction) -> Context<'_> {
+        Context {
+            direction,
             study: &self.study,
             coordinator: &self.coordinator,
             session: &self.zid,
-        };
+        }
+    }
+
+    pub(crate) fn send(&self, msg: &Message) -> Result<(), TransportError> {
+        let frame = codec::encode(msg)?;
+        let ctx = self.context(Direction::ToCoordinator);
         self.publisher
             .put(envelope::seal(&self.token, &ctx, &frame))
             .wait()
@@ -327,10 +327,7 @@ impl RemoteSender {
 /// A worker's zenoh side: a client session connected to the coordinator's endpoint.
 pub(crate) struct RemoteWorker {
     _session: Session,
-    zid: String,
-    study: String,
-    coordinator_zid: String,
-    token: Arc<[u8]>,
+    /// Our session's envelopes, both ways (its fields are the session's identity).
     sender: RemoteSender,
     frames: Subscriber<FifoChannelHandler<Sample>>,
     pending: Mutex<VecDeque<Sample>>,
@@ -432,10 +429,6 @@ impl RemoteWorker {
                 coordinator: coordinator_zid.as_str().into(),
                 zid: zid.as_str().into(),
             },
-            zid,
-            study: study.to_owned(),
-            coordinator_zid,
-            token,
             frames,
             pending: Mutex::new(VecDeque::new()),
             coordinator,
@@ -446,7 +439,7 @@ impl RemoteWorker {
 
     /// Our zenoh session id (the last chunk of our key expressions).
     pub(crate) fn id(&self) -> String {
-        self.zid.clone()
+        self.sender.zid.to_string()
     }
 
     pub(crate) fn send(&self, msg: &Message) -> Result<(), TransportError> {
@@ -488,19 +481,14 @@ impl RemoteWorker {
         while let Ok(Some(s)) = self.frames.try_recv() {
             batch.push(s);
         }
-        let ctx = Context {
-            direction: Direction::ToWorker,
-            study: &self.study,
-            coordinator: &self.coordinator_zid,
-            session: &self.zid,
-        };
+        let ctx = self.sender.context(Direction::ToWorker);
         for s in batch {
             if s.payload().len() > MAX_PAYLOAD {
                 f(Err(FrameError::Refused("an oversized payload".into())));
                 continue;
             }
             let bytes = s.payload().to_bytes();
-            match envelope::unseal(&self.token, &ctx, &bytes) {
+            match envelope::unseal(&self.sender.token, &ctx, &bytes) {
                 Some(frame) => f(codec::decode(frame).map_err(FrameError::Decode)),
                 None => f(Err(FrameError::Refused(
                     "a frame with a wrong or missing token".into(),
