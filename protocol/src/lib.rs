@@ -6,6 +6,7 @@
 
 pub mod codec;
 pub mod messages;
+pub mod signals;
 pub mod transport;
 
 /// Version of the wire protocol; a frame of another version is rejected before its body is

@@ -102,16 +102,17 @@ pub fn serve(opts: &ServeOptions) -> Result<ExitReason, ServeError> {
     let reason = WorkerBus::open(&ns, opts.index)
         .map_err(ServeError::from)
         .and_then(|bus| serve_on(opts, bus));
-    // The evaluation thread's node goes a moment after the loop's.
-    let deadline = Instant::now() + Duration::from_secs(1);
-    let mut last = true;
-    while Instant::now() < deadline {
-        last = !ns.nodes().iter().any(|(_, alive)| *alive);
-        if last {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    // The last process of the namespace cleans it up. Our own nodes (the loop's, and the
+    // evaluation thread's, which may be mid-evaluation) go with this process and are not
+    // waited for: a worker whose coordinator died exits within a heartbeat.
+    let own = [
+        format!("worker-{}", opts.index),
+        format!("worker-{}-eval", opts.index),
+    ];
+    let last = !ns
+        .nodes()
+        .iter()
+        .any(|(name, alive)| *alive && !own.contains(name));
     if last && ns.owner_alive() != Some(true) {
         ns.remove_leftovers();
     }

@@ -153,6 +153,7 @@ pub(super) fn run_study(a: RunStudyArgs) -> Result<(), CliError> {
         json: a.feedback.json,
     };
     let mut finals = Vec::new();
+    let mut short = Vec::new();
     for rep in 0..a.repeat {
         let mut pr = p.clone();
         pr.seed = p.seed + rep as u64;
@@ -177,13 +178,27 @@ pub(super) fn run_study(a: RunStudyArgs) -> Result<(), CliError> {
             worker_wait: wait,
         };
         let out = crate::study::run(&pr, &run).map_err(run_err)?;
-        report(&pr, &dir, &out);
+        report(&pr, &dir, &out, run.reference.is_some());
         finals.push(out.final_score());
+        if let Some(why) = out.shortfall(pr.budget) {
+            short.push(format!("{}: {why}", dir.display()));
+        }
     }
     if a.repeat > 1 {
         crate::study::write_summary(&p, &base, &finals).map_err(run_err)?;
     }
-    Ok(())
+    shortfall_error(short)
+}
+
+/// A study that could not reach its budget is not a success: exit 1, saying why.
+fn shortfall_error(short: Vec<String>) -> Result<(), CliError> {
+    if short.is_empty() {
+        return Ok(());
+    }
+    Err(run_err(anyhow!(
+        "{} (its outputs are written)",
+        short.join("; ")
+    )))
 }
 
 pub(super) fn resume_study(
@@ -237,20 +252,29 @@ pub(super) fn resume_study(
         },
         worker_wait: wait,
     };
+    let has_reference = run_cfg.reference.is_some();
     let (p, out) = crate::study::resume(dir, run_cfg).map_err(run_err)?;
     debug_assert_eq!(p.name, records_problem.name);
-    report(&p, dir, &out);
-    Ok(())
+    report(&p, dir, &out, has_reference);
+    shortfall_error(
+        out.shortfall(p.budget)
+            .map(|why| format!("{}: {why}", dir.display()))
+            .into_iter()
+            .collect(),
+    )
 }
 
 pub(super) fn report(
     p: &crate::problem::Problem,
     dir: &std::path::Path,
     out: &crate::study::StudyOutcome,
+    has_reference: bool,
 ) {
-    let score = out
-        .final_score()
-        .map_or("no reference set: no score".into(), |s| s.short());
+    let score = match (out.final_score(), has_reference) {
+        (Some(s), _) => s.short(),
+        (None, false) => "no reference set: no score".into(),
+        (None, true) => "no surrogate was fitted: no score".into(),
+    };
     let paper = match p.paper {
         Some(crate::problem::PaperFigures::Classification { positive, negative }) => {
             format!(" (paper: a_p(>=0) {positive:.2}% a_p(<0) {negative:.2}%)")

@@ -254,6 +254,11 @@ impl Sampler for AdaptiveSampler {
         Ok(())
     }
 
+    fn failed(&mut self, x: &[f64]) -> Result<(), SamplingError> {
+        check_point(self.surrogate.domain(), x)?;
+        self.surrogate.forgo()
+    }
+
     fn surrogate(&self) -> &Surrogate {
         &self.surrogate
     }

@@ -4,7 +4,9 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::{random_lhs, Sampler, SamplerKind, SamplingError, Surrogate, ValidSamplerConfig};
+use super::{
+    check_point, random_lhs, Sampler, SamplerKind, SamplingError, Surrogate, ValidSamplerConfig,
+};
 use crate::tplhd::tplhd;
 
 /// A fixed design of `budget` points as an ask/tell sampler.
@@ -63,6 +65,11 @@ impl Sampler for OneShotSampler {
 
     fn observe(&mut self, x: &[f64], y: f64) -> Result<(), SamplingError> {
         self.surrogate.observe(x, y)
+    }
+
+    fn failed(&mut self, x: &[f64]) -> Result<(), SamplingError> {
+        check_point(self.surrogate.domain(), x)?;
+        self.surrogate.forgo()
     }
 
     fn surrogate(&self) -> &Surrogate {

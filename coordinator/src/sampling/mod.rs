@@ -128,6 +128,13 @@ pub trait Sampler {
     /// Records the value `y` observed at `x`, in any order, and updates the surrogate.
     fn observe(&mut self, x: &[f64], y: f64) -> Result<(), SamplingError>;
 
+    /// Records that the evaluation of the proposed point `x` failed: the surrogate never sees
+    /// it, and a first fit that waited for it is made from the points that did arrive. The
+    /// caller keeps passing such points among `pending` to [`Sampler::propose`], so that an
+    /// adaptive criterion does not propose the same spot again (docs/methods.md §6, failed
+    /// evaluations).
+    fn failed(&mut self, x: &[f64]) -> Result<(), SamplingError>;
+
     /// The observed data and the kriging model fitted to them.
     fn surrogate(&self) -> &Surrogate;
 

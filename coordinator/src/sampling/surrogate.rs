@@ -21,6 +21,9 @@ pub struct Surrogate {
     kriging: ValidKrigingConfig,
     schedule: RefitSchedule,
     min_points: usize,
+    /// Points of the first fit's design that failed to evaluate: the first fit waits for
+    /// `min_points - forgone` observations instead of `min_points`.
+    forgone: usize,
     added_since_fit: usize,
 }
 
@@ -40,6 +43,7 @@ impl Surrogate {
             kriging,
             schedule,
             min_points: min_points.max(2),
+            forgone: 0,
             added_since_fit: 0,
         }
     }
@@ -121,14 +125,30 @@ impl Surrogate {
                 model.refit(self.schedule.action(self.added_since_fit), &self.kriging)?;
                 self.model = Some(model);
             }
-            None if self.values.len() >= self.min_points => {
-                let flat: Vec<f64> = self.points.iter().flatten().copied().collect();
-                let (model, _) =
-                    Kriging::fit(&self.domain, &flat, &self.values, &self.kriging, None)?;
-                self.added_since_fit = 0;
-                self.model = Some(model);
-            }
-            None => {}
+            None => self.first_fit_if_due()?,
+        }
+        Ok(())
+    }
+
+    /// Records that a point of the design the first fit waits for will not be observed (its
+    /// evaluation failed): the first model is fitted from the observations that did arrive,
+    /// once every other point is in (and at least two are). Later failures change nothing
+    /// here (the study passes their points to the sampler as pending instead).
+    pub(crate) fn forgo(&mut self) -> Result<(), SamplingError> {
+        if self.model.is_none() {
+            self.forgone += 1;
+            self.first_fit_if_due()?;
+        }
+        Ok(())
+    }
+
+    fn first_fit_if_due(&mut self) -> Result<(), SamplingError> {
+        let n = self.values.len();
+        if n >= 2 && n + self.forgone >= self.min_points {
+            let flat: Vec<f64> = self.points.iter().flatten().copied().collect();
+            let (model, _) = Kriging::fit(&self.domain, &flat, &self.values, &self.kriging, None)?;
+            self.added_since_fit = 0;
+            self.model = Some(model);
         }
         Ok(())
     }

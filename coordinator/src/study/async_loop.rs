@@ -28,9 +28,14 @@ impl Runner<'_> {
             self.submit(id, &x)?;
         }
         loop {
+            super::check_signals()?;
             let k = self.room(pending.len())?;
             if k > 0 {
-                let pend: Vec<Vec<f64>> = pending.values().cloned().collect();
+                let pend: Vec<Vec<f64>> = pending
+                    .values()
+                    .chain(&self.failed_points)
+                    .cloned()
+                    .collect();
                 let pts = self.sampler.propose(k, &pend)?;
                 let b = self.number(pts);
                 if !b.is_empty() {
@@ -48,9 +53,7 @@ impl Runner<'_> {
             let xs: HashMap<u64, Vec<f64>> = pending.clone().into_iter().collect();
             let done = self.dispatcher()?.poll(Duration::from_millis(250))?;
             for c in done {
-                let rec = self.record_of(&c, &xs);
-                self.journal.append(&rec)?;
-                self.outcome.evaluated += 1;
+                let rec = self.journal_completion(&c, &xs)?;
                 if let Some(x) = pending.remove(&c.id()) {
                     self.observe_record(c.id(), &x, rec)?;
                 }

@@ -32,7 +32,7 @@ pub enum StudyError {
     Sampling(#[from] SamplingError),
     /// Dispatch failed.
     #[error(transparent)]
-    Dispatch(#[from] DispatchError),
+    Dispatch(DispatchError),
     /// The journal failed.
     #[error(transparent)]
     Journal(#[from] JournalError),
@@ -52,13 +52,28 @@ pub enum StudyError {
         /// Why.
         detail: String,
     },
-    /// Too many evaluations failed.
-    #[error("{failed} evaluations failed (last: {last}); giving up")]
+    /// Too many evaluations failed in this run.
+    #[error(
+        "{failed} evaluations failed in this run, more than the {allowed} a study of this \
+         budget tolerates (10 % of the budget + 3; last: {last}); every completed evaluation is \
+         journaled: remove the cause, then `coordinator resume` continues the study"
+    )]
     TooManyFailures {
-        /// Failures so far.
+        /// Failures in this run.
         failed: usize,
+        /// The allowance ([`failure_allowance`]).
+        allowed: usize,
         /// Last reason.
         last: String,
+    },
+    /// A termination signal (SIGTERM, SIGINT, SIGHUP) stopped the study at a safe point.
+    #[error(
+        "stopped by {signal}: every completed evaluation is journaled; `coordinator resume` \
+         continues the study"
+    )]
+    Terminated {
+        /// The signal's name.
+        signal: &'static str,
     },
     /// No worker was alive for too long.
     #[error("no live worker for {0} s")]
@@ -69,6 +84,34 @@ pub enum StudyError {
     /// Another process runs or resumes the same study.
     #[error(transparent)]
     Locked(#[from] crate::lock::LockError),
+}
+
+impl From<DispatchError> for StudyError {
+    fn from(e: DispatchError) -> Self {
+        match (e, protocol::signals::termination_requested()) {
+            (DispatchError::Terminated, Some(sig)) => StudyError::Terminated {
+                signal: protocol::signals::name(sig),
+            },
+            (e, _) => StudyError::Dispatch(e),
+        }
+    }
+}
+
+/// How many failed evaluations one run of a study of `budget` samples tolerates before it
+/// gives up: 10 % of the budget plus 3.
+pub fn failure_allowance(budget: usize) -> usize {
+    budget / 10 + 3
+}
+
+/// [`StudyError::Terminated`] once a termination signal has arrived: the loops call it at
+/// their safe points (between observations, around waits).
+fn check_signals() -> Result<(), StudyError> {
+    match protocol::signals::termination_requested() {
+        Some(sig) => Err(StudyError::Terminated {
+            signal: protocol::signals::name(sig),
+        }),
+        None => Ok(()),
+    }
 }
 
 /// The exclusive lock on a study folder (`<dir>/lock`), held while a process writes it.
@@ -174,6 +217,20 @@ pub struct StudyOutcome {
 }
 
 impl StudyOutcome {
+    /// Why the study ended with fewer samples than its budget (`None` when it reached it, or
+    /// when the stopping rule ended it).
+    pub fn shortfall(&self, budget: usize) -> Option<String> {
+        let n = self.samples.len();
+        (n < budget && !self.stopped_early).then(|| {
+            format!(
+                "{n} of its budget of {budget} samples: {} evaluations failed and the sampler \
+                 had no further point to propose (a one-shot design cannot replace a failed \
+                 point; an adaptive sampler needs two successful points of its initial design)",
+                self.failed
+            )
+        })
+    }
+
     /// The last score.
     pub fn final_score(&self) -> Option<Score> {
         self.convergence.last().map(|c| c.1)
@@ -231,6 +288,14 @@ struct Runner<'a> {
     next_id: u64,
     batch_no: usize,
     last_failure: String,
+    /// Points whose evaluation failed, in observation order: passed to the sampler as
+    /// pending at every proposal (the surrogate never sees them).
+    failed_points: Vec<Vec<f64>>,
+    /// Failures observed in this run (not replayed from the journal): the allowance of
+    /// [`failure_allowance`] is per run, so `resume` continues a study that gave up.
+    failed_now: usize,
+    /// Ids whose result or failure this run journaled (the rest were replayed).
+    fresh_ids: std::collections::HashSet<u64>,
     /// Fixed Monte Carlo points of the misclassified-share estimate.
     share_points: Vec<f64>,
     /// The evaluation settings in their wire form, sent with every task.

@@ -47,6 +47,9 @@ impl<'a> Runner<'a> {
             next_id: 0,
             batch_no: 0,
             last_failure: String::new(),
+            failed_points: Vec::new(),
+            failed_now: 0,
+            fresh_ids: Default::default(),
             wire_settings: settings_to_wire(&p.eval),
             share_points: match p.qoi {
                 Qoi::Lle => crate::sampling::share_points(&p.lower(), &p.upper()),
@@ -109,6 +112,19 @@ impl<'a> Runner<'a> {
         Ok(())
     }
 
+    /// Journals the record of a completion of this run.
+    pub(super) fn journal_completion(
+        &mut self,
+        c: &Completion,
+        xs: &HashMap<u64, Vec<f64>>,
+    ) -> Result<Value, StudyError> {
+        let rec = self.record_of(c, xs);
+        self.journal.append(&rec)?;
+        self.outcome.evaluated += 1;
+        self.fresh_ids.insert(c.id());
+        Ok(rec)
+    }
+
     pub(super) fn record_of(&self, c: &Completion, xs: &HashMap<u64, Vec<f64>>) -> Value {
         let x = xs.get(&c.id()).cloned().unwrap_or_default();
         match c {
@@ -134,19 +150,7 @@ impl<'a> Runner<'a> {
             Qoi::StickingTime => rec["sticking_time"].as_f64(),
         };
         let Some(y) = y.filter(|_| rec["kind"] == "result") else {
-            self.outcome.failed += 1;
-            self.last_failure = rec["reason"]
-                .as_str()
-                .unwrap_or("evaluation failed")
-                .to_owned();
-            tracing::warn!(id, "evaluation failed: {}", self.last_failure);
-            if self.outcome.failed > self.p.budget / 10 + 3 {
-                return Err(StudyError::TooManyFailures {
-                    failed: self.outcome.failed,
-                    last: self.last_failure.clone(),
-                });
-            }
-            return Ok(());
+            return self.observe_failure(x, &rec);
         };
         self.sampler.observe(x, y)?;
         self.outcome.samples.push(Sample {
@@ -169,6 +173,40 @@ impl<'a> Runner<'a> {
         }
         let live = self.dispatcher.as_ref().map_or(0, Dispatcher::live_workers);
         self.tick(live);
+        Ok(())
+    }
+
+    /// A failed evaluation: journaled already, never shown to the surrogate; its point
+    /// joins the pending points of every later proposal. Gives up once this run's failures
+    /// exceed [`super::failure_allowance`].
+    fn observe_failure(&mut self, x: &[f64], rec: &Value) -> Result<(), StudyError> {
+        self.outcome.failed += 1;
+        self.last_failure = rec["reason"]
+            .as_str()
+            .unwrap_or("evaluation failed")
+            .to_owned();
+        tracing::warn!(
+            id = rec["id"].as_u64(),
+            "evaluation failed: {}",
+            self.last_failure
+        );
+        self.sampler.failed(x)?;
+        self.failed_points.push(x.to_vec());
+        if !rec["id"]
+            .as_u64()
+            .is_some_and(|id| self.fresh_ids.contains(&id))
+        {
+            return Ok(()); // replayed from the journal: counted by the run that had it
+        }
+        self.failed_now += 1;
+        let allowed = super::failure_allowance(self.p.budget);
+        if self.failed_now > allowed {
+            return Err(StudyError::TooManyFailures {
+                failed: self.failed_now,
+                allowed,
+                last: self.last_failure.clone(),
+            });
+        }
         Ok(())
     }
 

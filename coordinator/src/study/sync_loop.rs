@@ -18,6 +18,7 @@ impl Runner<'_> {
         } = journaled;
         let mut replay = proposals.into_iter();
         loop {
+            super::check_signals()?;
             let remaining = self.p.budget.saturating_sub(self.observed());
             if remaining == 0 || self.stop_now() {
                 return Ok(());
@@ -27,9 +28,11 @@ impl Runner<'_> {
             } else {
                 self.p.batch.min(remaining)
             };
-            let pts = self.sampler.propose(k, &[])?;
+            let pts = self.sampler.propose(k, &self.failed_points)?;
             if pts.is_empty() {
-                return Ok(()); // a one-shot design is used up
+                // A one-shot design is used up, or too few points of the initial design
+                // succeeded to fit a model: `StudyOutcome::shortfall` says which.
+                return Ok(());
             }
             let batch = match replay.next() {
                 Some(journaled) => self.check_replayed(journaled, &pts)?,
@@ -86,6 +89,7 @@ impl Runner<'_> {
             self.await_results(missing.len(), &xs, known)?;
         }
         for (id, x) in batch {
+            super::check_signals()?;
             let rec = known.get(id).cloned().unwrap_or(Value::Null);
             self.observe_record(*id, x, rec)?;
         }
@@ -105,12 +109,11 @@ impl Runner<'_> {
         while left > 0 {
             let done = self.dispatcher()?.poll(Duration::from_millis(250))?;
             for c in done {
-                let rec = self.record_of(&c, xs);
-                self.journal.append(&rec)?;
-                self.outcome.evaluated += 1;
+                let rec = self.journal_completion(&c, xs)?;
                 known.insert(c.id(), rec);
                 left -= 1;
             }
+            super::check_signals()?;
             let live = self.dispatcher()?.live_workers();
             self.tick(live);
             if live == 0 {

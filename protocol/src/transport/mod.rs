@@ -155,11 +155,10 @@ pub enum FrameError {
     Refused(String),
 }
 
-/// Whether SIGTERM or SIGINT arrived (the flag iceoryx2's nodes read; for a worker that has
-/// no node).
-#[cfg_attr(not(feature = "zenoh"), allow(dead_code))]
+/// Whether SIGTERM, SIGINT or SIGHUP arrived ([`crate::signals`]: sticky, whatever signal
+/// follows).
 fn termination_requested() -> bool {
-    iceoryx2_bb_posix::signal::SignalHandler::termination_requested()
+    crate::signals::termination_requested().is_some()
 }
 
 /// A notifier on an event service, with the node that owns it (for a thread of its own).
@@ -368,10 +367,12 @@ pub enum Wake {
     Terminate,
 }
 
-fn termination(node: &Node<ipc::Service>) -> Wake {
-    match node.wait(Duration::ZERO) {
-        Ok(()) => Wake::Ready,
-        Err(_) => Wake::Terminate,
+/// [`Wake::Terminate`] once a termination signal arrived ([`crate::signals`]), for good.
+fn termination() -> Wake {
+    if termination_requested() {
+        Wake::Terminate
+    } else {
+        Wake::Ready
     }
 }
 
@@ -518,11 +519,11 @@ impl CoordinatorBus {
 
     /// Blocks until a frame may be waiting or `timeout` passes.
     pub fn wait(&self, timeout: Duration) -> Result<Wake, TransportError> {
-        if termination(&self.node) == Wake::Terminate {
+        if termination() == Wake::Terminate {
             return Ok(Wake::Terminate);
         }
         self.results.wait(timeout)?;
-        Ok(termination(&self.node))
+        Ok(termination())
     }
 
     /// Hands every pending frame from the workers, local and remote, to `f`.

@@ -204,12 +204,18 @@ impl Namespace {
     }
 
     pub(super) fn node(&self, name: &str) -> Result<Node<ipc::Service>, TransportError> {
+        // Our handlers replace iceoryx2's (which keep only the last signal): the waits
+        // check `crate::signals`, not the node.
+        crate::signals::install().map_err(|e| TransportError::Iceoryx {
+            what: "signal handlers".into(),
+            detail: e.to_string(),
+        })?;
         let name = try_iox!(NodeName::new(name), "node name");
         Ok(try_iox!(
             NodeBuilder::new()
                 .name(&name)
                 .config(&self.config)
-                .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
+                .signal_handling_mode(SignalHandlingMode::Disabled)
                 .create::<ipc::Service>(),
             "creating node"
         ))

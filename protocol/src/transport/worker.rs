@@ -21,7 +21,8 @@ enum WorkerSide {
     Local {
         ns: Namespace,
         index: u32,
-        node: Node<ipc::Service>,
+        /// Owns the ports below (termination is `crate::signals`' to tell, not the node's).
+        _node: Node<ipc::Service>,
         tasks: Receiver,
         results: Sender,
     },
@@ -41,7 +42,7 @@ impl WorkerBus {
             inner: WorkerSide::Local {
                 ns: ns.clone(),
                 index,
-                node,
+                _node: node,
                 tasks,
                 results,
             },
@@ -100,12 +101,12 @@ impl WorkerBus {
     /// Blocks until a task may be waiting or `timeout` passes.
     pub fn wait(&self, timeout: Duration) -> Result<Wake, TransportError> {
         match &self.inner {
-            WorkerSide::Local { node, tasks, .. } => {
-                if termination(node) == Wake::Terminate {
+            WorkerSide::Local { tasks, .. } => {
+                if termination() == Wake::Terminate {
                     return Ok(Wake::Terminate);
                 }
                 tasks.wait(timeout)?;
-                Ok(termination(node))
+                Ok(termination())
             }
             WorkerSide::Remote(r) => r.wait(timeout),
         }

@@ -205,11 +205,17 @@ fn serve(a: ServeArgs) -> Result<(), CliError> {
                     a.connect_timeout
                 )))
             }
+            // A local worker asked to stop mid-evaluation (its study ended, failed or was
+            // stopped) just goes; a remote one says why it cannot rejoin.
+            ExitReason::LeftBusy if a.connect.is_none() => {
+                tracing::info!("asked to stop during an evaluation: abandoning it");
+                return Ok(());
+            }
             ExitReason::LeftBusy => {
                 return Err(run_err(anyhow::anyhow!(
                     "the coordinator asked this worker to stop while an evaluation was still \
-                     running (it gave up on a task that takes too long): exiting, since the \
-                     evaluation cannot be stopped"
+                     running (the study was stopped or failed, or the coordinator gave up on a \
+                     task that took too long): exiting, since the evaluation cannot be stopped"
                 )))
             }
             ExitReason::Shutdown | ExitReason::CoordinatorGone if a.rejoin => {

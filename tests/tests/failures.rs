@@ -1,0 +1,233 @@
+//! Nothing silently lost (issue 23): a failed point never ends a study early, and a
+//! termination signal is never swallowed by the signals that follow it.
+
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
+use stickslip_tests::{
+    bin, children_of, finish, kill_children_at_progress, signal, wait_until, Background, Study,
+};
+
+/// A quick LLE problem: 16 samples, 8 of them the initial design.
+const PROBLEM: &str = r#"
+name = "F1"
+qoi = "lle"
+[vary]
+K1 = [0.5, 1.0]
+K2 = [0.0, 0.5]
+[fixed]
+Omega = 0.6
+[study]
+sampler = "mivor"
+budget = 16
+initial = 8
+batch = 4
+seed = 5
+[evaluation]
+t_average = 1500
+blocks = 6
+"#;
+
+fn coordinator(study: &Study, args: &[&str]) -> Command {
+    let mut c = Command::new(bin("coordinator"));
+    c.args(args)
+        .args(study.coordinator_args())
+        .args(["--quiet", "--workers", "2"])
+        .background();
+    c
+}
+
+fn count(journal: &Path, kind: &str) -> usize {
+    let needle = format!("\"kind\":\"{kind}\"");
+    std::fs::read_to_string(journal)
+        .map(|t| t.lines().filter(|l| l.contains(&needle)).count())
+        .unwrap_or(0)
+}
+
+/// The `x` column and the value of every row of samples.csv (the run-dependent columns,
+/// worker and seconds, left out).
+fn samples(dir: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(dir.join("samples.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let keep: Vec<usize> = header
+        .iter()
+        .enumerate()
+        .filter(|(_, h)| !matches!(**h, "worker" | "seconds" | "attempt"))
+        .map(|(i, _)| i)
+        .collect();
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            keep.iter().map(|&i| f[i]).collect::<Vec<_>>().join(",")
+        })
+        .collect()
+}
+
+/// Issue 23, item 1 (the repro: `run --max-attempts 1`, a worker SIGKILLed during the
+/// initial design ended the study at 19 of 40 samples with exit 0 and no surrogate): the
+/// failed points are journaled as failed, the study still reaches its budget of successful
+/// samples with a fitted surrogate, and a resume from the journal cut after the first batch
+/// (failures included) proposes exactly the same samples: same failures, same study.
+#[test]
+fn a_failed_point_of_the_initial_design_does_not_end_the_study() {
+    let s = Study::new("fail");
+    let toml = s.path("f1.toml");
+    std::fs::write(&toml, PROBLEM).unwrap();
+    let dir = s.path("one");
+    let journal = dir.join("journal.jsonl");
+    let mut c = coordinator(
+        &s,
+        &[
+            "run",
+            "--reference",
+            "none",
+            "--problem",
+            toml.to_str().unwrap(),
+            "--max-attempts",
+            "1",
+            "-o",
+            dir.to_str().unwrap(),
+        ],
+    )
+    .spawn()
+    .unwrap();
+    // Two kills inside the initial design (8 points), paced by progress.
+    let kills = kill_children_at_progress(
+        &mut c,
+        &[1, 3],
+        Duration::from_secs(300),
+        || count(&journal, "result") + count(&journal, "failed"),
+        |kids| kids[0],
+    );
+    let (status, err) = finish(c, Duration::from_secs(5));
+    assert_eq!(kills, 2, "{err}");
+    let failed = count(&journal, "failed");
+    assert!(failed >= 1, "no point failed: the kills missed: {err}");
+    assert!(status.success(), "exit {status}: {err}");
+    assert!(
+        err.contains(&format!(
+            "16 samples ({} evaluated now, {failed} failed)",
+            16 + failed
+        )),
+        "{err}"
+    );
+    assert_eq!(samples(&dir).len(), 16);
+    let metrics: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("metrics.json")).unwrap()).unwrap();
+    assert!(!metrics["hyperparameters"].is_null(), "{metrics}");
+
+    // The same journal up to the end of the first batch, resumed: the same samples.
+    let cut = s.path("cut");
+    std::fs::create_dir_all(&cut).unwrap();
+    let text = std::fs::read_to_string(&journal).unwrap();
+    let mut kept = Vec::new();
+    let mut proposals = 0;
+    for line in text.lines() {
+        if line.contains("\"kind\":\"proposal\"") {
+            proposals += 1;
+            if proposals == 2 {
+                break;
+            }
+        }
+        kept.push(line);
+    }
+    std::fs::write(cut.join("journal.jsonl"), kept.join("\n") + "\n").unwrap();
+    let r = coordinator(&s, &["resume", cut.to_str().unwrap()])
+        .spawn()
+        .unwrap();
+    let (status, err) = finish(r, Duration::from_secs(300));
+    assert!(status.success(), "exit {status}: {err}");
+    assert_eq!(samples(&cut), samples(&dir));
+}
+
+/// A one-shot design whose point fails cannot reach its budget: the study says so and exits
+/// non-zero, with its outputs written.
+#[test]
+fn a_study_that_cannot_reach_its_budget_exits_non_zero() {
+    let s = Study::new("short");
+    let toml = s.path("f1.toml");
+    std::fs::write(&toml, PROBLEM.replace("\"mivor\"", "\"tplhd\"")).unwrap();
+    let dir = s.path("two");
+    let journal = dir.join("journal.jsonl");
+    let mut c = coordinator(
+        &s,
+        &[
+            "run",
+            "--reference",
+            "none",
+            "--problem",
+            toml.to_str().unwrap(),
+            "--max-attempts",
+            "1",
+            "-o",
+            dir.to_str().unwrap(),
+        ],
+    )
+    .spawn()
+    .unwrap();
+    kill_children_at_progress(
+        &mut c,
+        &[1, 3],
+        Duration::from_secs(300),
+        || count(&journal, "result") + count(&journal, "failed"),
+        |kids| kids[0],
+    );
+    let (status, err) = finish(c, Duration::from_secs(5));
+    let failed = count(&journal, "failed");
+    assert!(failed >= 1, "no point failed: the kills missed: {err}");
+    assert_eq!(status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(&format!("{} of its budget of 16 samples", 16 - failed)),
+        "{err}"
+    );
+    assert!(dir.join("samples.csv").exists());
+}
+
+/// Issue 23, item 4 (the repro: SIGTERM, then SIGCONT, as `timeout` sends them, and the
+/// coordinator ran on): the study stops at the next safe point with the signal's status and
+/// message, its workers stop with it, and `resume` finishes it.
+#[test]
+fn a_sigterm_followed_by_sigcont_stops_the_study() {
+    let s = Study::new("term");
+    let toml = s.path("f1.toml");
+    std::fs::write(&toml, PROBLEM.replace("budget = 16", "budget = 40")).unwrap();
+    let dir = s.path("three");
+    let journal = dir.join("journal.jsonl");
+    let c = coordinator(
+        &s,
+        &[
+            "run",
+            "--reference",
+            "none",
+            "--problem",
+            toml.to_str().unwrap(),
+            "-o",
+            dir.to_str().unwrap(),
+        ],
+    )
+    .spawn()
+    .unwrap();
+    assert!(wait_until(Duration::from_secs(120), || count(
+        &journal, "result"
+    ) >= 9));
+    let kids = children_of(c.id());
+    signal(c.id(), "TERM");
+    signal(c.id(), "CONT");
+    let (status, err) = finish(c, Duration::from_secs(60));
+    assert_eq!(status.code(), Some(143), "{err}");
+    assert!(err.contains("stopped by SIGTERM"), "{err}");
+    assert!(count(&journal, "result") < 40, "the study ran to its end");
+    assert!(
+        wait_until(Duration::from_secs(5), || kids
+            .iter()
+            .all(|&k| !stickslip_tests::alive(k))),
+        "workers left running"
+    );
+    let r = coordinator(&s, &["resume", dir.to_str().unwrap()])
+        .spawn()
+        .unwrap();
+    let (status, err) = finish(r, Duration::from_secs(300));
+    assert!(status.success(), "exit {status}: {err}");
+    assert_eq!(samples(&dir).len(), 40);
+}
