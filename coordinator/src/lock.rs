@@ -40,7 +40,28 @@ pub enum LockError {
 #[derive(Debug)]
 pub struct OutputLock {
     _file: File,
+    /// The output file itself, once [`OutputLock::hold`] locked it: its inode is its
+    /// identity, so a hard link (another name, another lock file) finds it locked.
+    _data: Option<File>,
     path: PathBuf,
+}
+
+/// The identity of an output path: canonical (symbolic links, `.` and `..` resolved) when
+/// it exists; otherwise its canonical parent joined with its name (the path itself if even
+/// the parent does not exist, which the open then reports). Locks and records beside an
+/// output are keyed by it, so that two names of one file share them.
+pub fn canonical(path: &Path) -> PathBuf {
+    if let Ok(c) = std::fs::canonicalize(path) {
+        return c;
+    }
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    match (std::fs::canonicalize(parent), path.file_name()) {
+        (Ok(dir), Some(name)) => dir.join(name),
+        _ => path.to_path_buf(),
+    }
 }
 
 impl OutputLock {
@@ -89,8 +110,42 @@ impl OutputLock {
         file.flush().map_err(io)?;
         Ok(Self {
             _file: file,
+            _data: None,
             path: lock_path.to_path_buf(),
         })
+    }
+
+    /// [`OutputLock::acquire`] for an output file: the lock file beside its canonical path
+    /// (`<canonical><lock_suffix>`), so that a symbolic link to the output finds the same
+    /// lock. The writer then locks the file itself with [`OutputLock::hold`] once it has it
+    /// open, so that a hard link (another name, another lock file) finds its inode locked.
+    pub fn acquire_file(output: &Path, lock_suffix: &str) -> Result<Self, LockError> {
+        let output = canonical(output);
+        let mut lock_path = output.clone().into_os_string();
+        lock_path.push(lock_suffix);
+        Self::acquire(&output, Path::new(&lock_path))
+    }
+
+    /// Also locks the file at `output` itself (`flock` on its inode, through a descriptor
+    /// of its own), refused if another process holds it: the writer of a hard link to it.
+    /// Replaces an inode held before (a file rewritten and renamed into place).
+    pub fn hold(&mut self, output: &Path) -> Result<(), LockError> {
+        let io = |source| LockError::Io {
+            path: output.to_path_buf(),
+            source,
+        };
+        let data = File::open(output).map_err(io)?;
+        match data.try_lock() {
+            Ok(()) => {
+                self._data = Some(data);
+                Ok(())
+            }
+            Err(TryLockError::WouldBlock) => Err(LockError::Held {
+                output: output.to_path_buf(),
+                holder: "a process that writes it under another name (a hard link)".into(),
+            }),
+            Err(TryLockError::Error(e)) => Err(io(e)),
+        }
     }
 
     /// The lock file.
@@ -102,7 +157,8 @@ impl OutputLock {
 /// This process's command line as files record it, with the value of `--token` (a shared
 /// secret) replaced by `***`.
 pub fn recorded_command_line() -> String {
-    redact_token(std::env::args()).join(" ")
+    // `args_os`: `std::env::args` panics on an argument that is not UTF-8 (a file name).
+    redact_token(std::env::args_os().map(|a| a.to_string_lossy().into_owned())).join(" ")
 }
 
 fn redact_token(args: impl IntoIterator<Item = String>) -> Vec<String> {

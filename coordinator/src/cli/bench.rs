@@ -175,7 +175,7 @@ pub(super) fn bench_classify(a: BenchArgs) -> Result<(), CliError> {
     worker::cli::write_atomic(&a.out.join("runs.csv"), csv.as_bytes()).map_err(run_err)?;
     let header = format!(
         "# Classification benchmark\n\n`{}` ({:.0} s wall, {threads} threads)\n\n",
-        std::env::args().collect::<Vec<_>>().join(" "),
+        crate::lock::recorded_command_line(),
         started.elapsed().as_secs_f64()
     );
     worker::cli::write_atomic(

@@ -34,6 +34,12 @@ pub struct GridArgs {
     /// passing reason); their old rows are removed first.
     #[arg(long)]
     retry_failed: bool,
+    /// Take over an existing output that has no settings record (written by an old version,
+    /// or copied without it): every row is checked against this grid's points, then this
+    /// run's settings are recorded beside it. Without it such an output is refused, since
+    /// its rows' settings cannot be checked.
+    #[arg(long)]
+    adopt: bool,
     /// Evaluate only shard K of N of the points (ids i with i mod N = K − 1), e.g. one task
     /// of a job array; `coordinator merge` joins the N outputs into the full grid.
     #[arg(long, value_name = "K/N")]
@@ -165,12 +171,16 @@ pub(super) fn grid(a: GridArgs) -> Result<(), CliError> {
         cfg,
         wait,
         progress.as_mut(),
-        a.retry_failed,
+        crate::grid::Reopen {
+            retry_failed: a.retry_failed,
+            adopt: a.adopt,
+        },
     )
     .map_err(|e| match e {
         crate::grid::GridError::Mismatch { .. }
         | crate::grid::GridError::Settings { .. }
-        | crate::grid::GridError::Locked(_) => usage(e),
+        | crate::grid::GridError::NoRecord { .. } => usage(e),
+        crate::grid::GridError::Locked(_) => worker::cli::busy(e),
         other => run_err(other),
     })?;
     eprintln!(
@@ -205,7 +215,10 @@ pub struct MergeArgs {
 
 /// `coordinator merge`.
 pub(super) fn merge(a: MergeArgs) -> Result<(), CliError> {
-    let s = crate::grid::merge(&a.shards, &a.out).map_err(usage)?;
+    let s = crate::grid::merge(&a.shards, &a.out).map_err(|e| match e {
+        crate::grid::GridError::Locked(_) => worker::cli::busy(e),
+        e => usage(e),
+    })?;
     eprintln!(
         "{}: {} rows from {} shards ({} failed)",
         a.out.display(),

@@ -213,9 +213,13 @@ impl RunArgs {
                 bin.display()
             )));
         }
-        if !(self.task_timeout > 0.0 && self.task_timeout.is_finite()) {
+        // A year at most: `Duration` holds far more, but a longer timeout is no timeout.
+        const MAX_TASK_TIMEOUT: f64 = 365.0 * 86400.0;
+        if !(self.task_timeout > 0.0 && self.task_timeout <= MAX_TASK_TIMEOUT) {
             return Err(usage(anyhow!(
-                "--task-timeout must be a positive number of seconds"
+                "--task-timeout must be a positive number of seconds, at most {MAX_TASK_TIMEOUT} \
+                 (a year); got {}",
+                self.task_timeout
             )));
         }
         if self.max_attempts == 0 {

@@ -177,7 +177,7 @@ pub(super) fn run_study(a: RunStudyArgs) -> Result<(), CliError> {
             feedback,
             worker_wait: wait,
         };
-        let out = crate::study::run(&pr, &run).map_err(run_err)?;
+        let out = crate::study::run(&pr, &run).map_err(study_err)?;
         report(&pr, &dir, &out, run.reference.is_some());
         finals.push(out.final_score());
         if let Some(why) = out.shortfall(pr.budget) {
@@ -188,6 +188,14 @@ pub(super) fn run_study(a: RunStudyArgs) -> Result<(), CliError> {
         crate::study::write_summary(&p, &base, &finals).map_err(run_err)?;
     }
     shortfall_error(short)
+}
+
+/// The exit class of a study's failure: 3 when another process holds the study folder.
+fn study_err(e: crate::study::StudyError) -> CliError {
+    match e {
+        crate::study::StudyError::Locked(_) => worker::cli::busy(e),
+        e => run_err(e),
+    }
 }
 
 /// A study that could not reach its budget is not a success: exit 1, saying why.
@@ -253,7 +261,7 @@ pub(super) fn resume_study(
         worker_wait: wait,
     };
     let has_reference = run_cfg.reference.is_some();
-    let (p, out) = crate::study::resume(dir, run_cfg).map_err(run_err)?;
+    let (p, out) = crate::study::resume(dir, run_cfg).map_err(study_err)?;
     debug_assert_eq!(p.name, records_problem.name);
     report(&p, dir, &out, has_reference);
     shortfall_error(

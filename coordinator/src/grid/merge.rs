@@ -112,7 +112,8 @@ pub fn merge(shards: &[PathBuf], out: &Path) -> Result<MergeSummary, GridError> 
         )));
     }
     // One writer of `out` at a time, as for any grid output.
-    let _lock = crate::lock::OutputLock::acquire(out, &super::lock_path(out))?;
+    let _lock = crate::lock::OutputLock::acquire_file(out, ".lock")?;
+    let out = &crate::lock::canonical(out);
     if out.exists() || settings_path(out).exists() {
         return Err(err(format!(
             "{} exists: merge writes a new output",
@@ -164,6 +165,23 @@ pub fn merge(shards: &[PathBuf], out: &Path) -> Result<MergeSummary, GridError> 
     if let Some(k) = seen.iter().position(Option::is_none) {
         return Err(err(format!("shard {}/{n} is missing", k + 1)));
     }
+    // Every row's result cells, and the coordinates of all rows against the plan's
+    // fingerprint (the shards do not carry the plan itself): an edited coordinate, a row cut
+    // short or a status outside the vocabulary is refused.
+    let names: Vec<&str> = first
+        .header
+        .split(',')
+        .skip(1)
+        .take_while(|c| *c != "status")
+        .collect();
+    let lle = !first.settings["settings"]["lyapunov"].is_null();
+    for f in &files {
+        for (id, line) in &f.rows {
+            let cells: Vec<&str> = line.split(',').collect();
+            super::results::check_result_cells(&cells, names.len(), lle)
+                .map_err(|e| err(format!("{}: id {id}: {e}", f.path.display())))?;
+        }
+    }
     let mut rows: BTreeMap<u64, &str> = BTreeMap::new();
     for f in &files {
         let want = (0..f.points).filter(|&i| f.shard.contains(i)).count();
@@ -181,6 +199,26 @@ pub fn merge(shards: &[PathBuf], out: &Path) -> Result<MergeSummary, GridError> 
                 f.shard
             )));
         }
+    }
+    let mut coords = Vec::with_capacity(rows.len() * names.len());
+    for (id, line) in &rows {
+        for cell in line.split(',').skip(1).take(names.len()) {
+            coords.push(
+                cell.parse::<f64>()
+                    .map_err(|_| err(format!("id {id}: coordinate {cell:?} is not a number")))?,
+            );
+        }
+    }
+    let plan = first.settings["plan"].as_str().unwrap_or_default();
+    let got = format!(
+        "{:016x}",
+        super::results::fingerprint(&names, coords.into_iter())
+    );
+    if got != plan {
+        return Err(err(format!(
+            "the rows' coordinates are not those of the plan the shards were computed for \
+             (fingerprint {got}, recorded {plan}): a row was edited or comes from another grid"
+        )));
     }
     let status_col = first.header.split(',').position(|c| c == "status");
     let failed = rows

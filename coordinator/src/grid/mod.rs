@@ -19,7 +19,7 @@ mod merge;
 mod results;
 
 pub use merge::{merge, MergeSummary};
-pub use results::{format_row, lock_path, settings_path, ResultsFile};
+pub use results::{format_row, lock_path, settings_path, Reopen, ResultsFile};
 
 /// Fixed columns after the parameter columns.
 const RESULT_COLUMNS: &str =
@@ -70,6 +70,18 @@ pub enum GridError {
         path: PathBuf,
         /// The differences, `name: file's value → this run's value`.
         detail: String,
+    },
+    /// An existing output has no settings record: its rows' settings cannot be checked.
+    #[error(
+        "{path} has no settings record ({record} is missing), so its rows cannot be checked \
+         against this run's fixed parameters and settings; choose another --out, or pass \
+         --adopt to take it over (every row is checked against the points of this grid)"
+    )]
+    NoRecord {
+        /// The output.
+        path: PathBuf,
+        /// The record that should be beside it.
+        record: PathBuf,
     },
     /// A point breaks a model rule.
     #[error("point {index}: {source}")]
@@ -387,11 +399,11 @@ pub fn run_grid(
     worker_wait: Duration,
     progress: &mut dyn Progress,
 ) -> Result<GridSummary, GridError> {
-    run_grid_with(plan, out, ns, cfg, worker_wait, progress, false)
+    run_grid_with(plan, out, ns, cfg, worker_wait, progress, Reopen::default())
 }
 
-/// [`run_grid`]; with `retry_failed`, the points whose rows record a failure are evaluated
-/// again (their old rows removed first).
+/// [`run_grid`], taking up an existing output as `how` says (retrying failed rows,
+/// adopting an output without a settings record).
 pub fn run_grid_with(
     plan: &GridPlan,
     out: &Path,
@@ -399,9 +411,9 @@ pub fn run_grid_with(
     cfg: DispatchConfig,
     worker_wait: Duration,
     progress: &mut dyn Progress,
-    retry_failed: bool,
+    how: Reopen,
 ) -> Result<GridSummary, GridError> {
-    let mut file = ResultsFile::open_with(out, plan, retry_failed)?;
+    let mut file = ResultsFile::open_with(out, plan, how)?;
     let mut summary = GridSummary {
         total: (0..plan.points.len()).filter(|&i| plan.in_shard(i)).count(),
         skipped: file.done().len(),

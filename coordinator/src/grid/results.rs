@@ -37,12 +37,19 @@ fn settings_record(plan: &GridPlan) -> serde_json::Value {
 /// FNV-1a of the plan's parameter names and the bits of every point's values: shards of
 /// one plan agree on it, shards of another box or design do not.
 fn plan_fingerprint(plan: &GridPlan) -> u64 {
+    let names: Vec<&str> = plan.names.iter().map(|n| n.as_str()).collect();
+    fingerprint(&names, plan.values.iter().flatten().copied())
+}
+
+/// The fingerprint of parameter `names` and the point values (in id order, flattened), as
+/// [`plan_fingerprint`] computes it for a plan and `merge` for the merged rows.
+pub(super) fn fingerprint(names: &[&str], values: impl Iterator<Item = f64>) -> u64 {
     let mut text = String::new();
-    for n in &plan.names {
-        text.push_str(n.as_str());
+    for n in names {
+        text.push_str(n);
         text.push(',');
     }
-    for v in plan.values.iter().flatten() {
+    for v in values {
         text.push_str(&format!("{:x},", v.to_bits()));
     }
     crate::problem::fnv1a(&text)
@@ -93,6 +100,17 @@ pub fn lock_path(out: &Path) -> PathBuf {
     beside(out, ".lock")
 }
 
+/// How an existing output is taken up again.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Reopen {
+    /// Remove the rows of failed evaluations first, so that their points are evaluated
+    /// again (`--retry-failed`).
+    pub retry_failed: bool,
+    /// Take over an output that has no settings record (`--adopt`): every row is checked
+    /// against the plan, then this run's record is written beside it.
+    pub adopt: bool,
+}
+
 /// The output CSV: created with its header, or reopened for a rerun.
 pub struct ResultsFile {
     /// Whether this open created the file (and its settings record).
@@ -108,19 +126,29 @@ impl ResultsFile {
     /// Opens `path` for `plan`. An existing file must have the same header and the same
     /// point values; a torn last line (a crash mid-write) is cut off.
     pub fn open(path: &Path, plan: &GridPlan) -> Result<Self, GridError> {
-        Self::open_with(path, plan, false)
+        Self::open_with(path, plan, Reopen::default())
     }
 
-    /// [`ResultsFile::open`]; with `retry_failed`, rows of failed evaluations are removed
-    /// first (the file is rewritten atomically: a copy without them replaces it), so that
-    /// their points are evaluated again.
-    pub fn open_with(path: &Path, plan: &GridPlan, retry_failed: bool) -> Result<Self, GridError> {
-        let lock = crate::lock::OutputLock::acquire(path, &lock_path(path))?;
+    /// [`ResultsFile::open`], taking up an existing output as `how` says.
+    ///
+    /// The output is known by its identity ([`crate::lock::canonical`] and its inode), so a
+    /// link to a file being written is refused like the file itself, and the settings record
+    /// is the one beside the canonical path. An existing output without a record is refused
+    /// unless adopted. The record of a new or adopted output is written only once every row
+    /// has been checked: a refused run leaves nothing behind.
+    pub fn open_with(path: &Path, plan: &GridPlan, how: Reopen) -> Result<Self, GridError> {
+        let retry_failed = how.retry_failed;
+        let mut lock = crate::lock::OutputLock::acquire_file(path, ".lock")?;
+        let path = &crate::lock::canonical(path);
         let header = plan.header();
         let mut done = HashSet::new();
         let exists = path.exists();
+        if exists {
+            lock.hold(path)?;
+        }
         let record = settings_record(plan);
         let record_path = settings_path(path);
+        let mut write_record = false;
         match std::fs::read_to_string(&record_path) {
             // A record without its CSV (the CSV was removed) describes nothing: replaced.
             Ok(text) if exists => {
@@ -140,17 +168,13 @@ impl ResultsFile {
                 }
             }
             Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(io(&record_path)(e)),
-            _ => {
-                if exists {
-                    tracing::warn!(
-                        "{}: no settings record beside it (written before they were kept); \
-                         its fixed parameters and settings cannot be checked",
-                        path.display()
-                    );
-                }
-                let text = serde_json::to_string_pretty(&record).unwrap_or_default();
-                std::fs::write(&record_path, text + "\n").map_err(io(&record_path))?;
+            _ if exists && !how.adopt => {
+                return Err(GridError::NoRecord {
+                    path: path.into(),
+                    record: record_path,
+                })
             }
+            _ => write_record = true,
         }
         let mut file = OpenOptions::new()
             .read(true)
@@ -158,6 +182,9 @@ impl ResultsFile {
             .create(true)
             .open(path)
             .map_err(io(path))?;
+        if !exists {
+            lock.hold(path)?;
+        }
         let status_col = 1 + plan.names.len();
         let mut kept_lines: Vec<String> = Vec::new();
         let mut dropped = 0usize;
@@ -218,6 +245,7 @@ impl ResultsFile {
                     .append(true)
                     .open(path)
                     .map_err(io(path))?;
+                lock.hold(path)?;
                 tracing::info!(
                     "{}: {dropped} failed rows removed for a retry",
                     path.display()
@@ -233,6 +261,15 @@ impl ResultsFile {
             writeln!(file, "{header}").map_err(io(path))?;
         }
         file.flush().map_err(io(path))?;
+        if write_record {
+            let text = serde_json::to_string_pretty(&record).unwrap_or_default() + "\n";
+            worker::cli::write_atomic(&record_path, text.as_bytes()).map_err(|e| {
+                GridError::Io {
+                    path: record_path.clone(),
+                    source: std::io::Error::other(format!("{e:#}")),
+                }
+            })?;
+        }
         Ok(Self {
             created: !exists,
             _lock: lock,
@@ -268,6 +305,53 @@ impl ResultsFile {
     }
 }
 
+/// Checks the result cells of a grid row (the cells after the `names` parameter columns):
+/// as many cells as the header has columns, a status of the vocabulary (`ok`, `failed`), and
+/// for `ok` the values present and numeric (the LLE columns when `lle` says the grid computed
+/// them, empty otherwise). A row cut short, an edited status or a value-less `ok` row is
+/// refused, not counted as done.
+pub(super) fn check_result_cells(cells: &[&str], names: usize, lle: bool) -> Result<(), String> {
+    let want = 1 + names + RESULT_COLUMNS.split(',').count();
+    if cells.len() != want {
+        return Err(format!(
+            "{} cells where the header has {want} columns (a row cut short or edited)",
+            cells.len()
+        ));
+    }
+    let col = |name: &str| {
+        let k = RESULT_COLUMNS
+            .split(',')
+            .position(|c| c == name)
+            .unwrap_or(0);
+        cells[1 + names + k]
+    };
+    let number = |name: &str| -> Result<(), String> {
+        col(name)
+            .parse::<f64>()
+            .map(|_| ())
+            .map_err(|_| format!("{name} is {:?}, not a number, in an ok row", col(name)))
+    };
+    match col("status") {
+        "failed" => Ok(()),
+        "ok" => {
+            number("sticking_time")?;
+            let lle_cols = ["lle", "lle_uncertainty", "chaotic", "t_averaged"];
+            if lle {
+                for c in lle_cols {
+                    number(c)?;
+                }
+                if !matches!(col("chaotic"), "0" | "1") {
+                    return Err(format!("chaotic is {:?}, not 0 or 1", col("chaotic")));
+                }
+            } else if let Some(c) = lle_cols.iter().find(|c| !col(c).is_empty()) {
+                return Err(format!("{c} has a value in a grid without the LLE"));
+            }
+            Ok(())
+        }
+        other => Err(format!("status {other:?} is neither ok nor failed")),
+    }
+}
+
 /// Checks that a row of an existing output matches the plan; returns its id.
 fn check_row(line: &str, plan: &GridPlan) -> Result<u64, String> {
     let cells: Vec<&str> = line.split(',').collect();
@@ -297,6 +381,8 @@ fn check_row(line: &str, plan: &GridPlan) -> Result<u64, String> {
             ));
         }
     }
+    check_result_cells(&cells, plan.names.len(), plan.settings.lyapunov.is_some())
+        .map_err(|e| format!("id {id}: {e}"))?;
     Ok(id)
 }
 

@@ -84,13 +84,16 @@ pub struct ServeArgs {
     connect_timeout: u64,
 }
 
-/// A failure, classified for the exit code: bad input (2) or a failed run (1).
+/// A failure, classified for the exit code: bad input (2), an output held by another
+/// process (3) or a failed run (1).
 #[derive(Debug)]
 pub enum CliError {
     /// Invalid input: nothing was computed. Exit code 2.
     Usage(anyhow::Error),
     /// The work itself failed. Exit code 1.
     Run(anyhow::Error),
+    /// Another process holds the output (its lock): nothing was touched. Exit code 3.
+    Busy(anyhow::Error),
 }
 
 impl CliError {
@@ -99,13 +102,14 @@ impl CliError {
         match self {
             CliError::Usage(_) => 2,
             CliError::Run(_) => 1,
+            CliError::Busy(_) => 3,
         }
     }
 
     /// The error chain.
     pub fn error(&self) -> &anyhow::Error {
         match self {
-            CliError::Usage(e) | CliError::Run(e) => e,
+            CliError::Usage(e) | CliError::Run(e) | CliError::Busy(e) => e,
         }
     }
 
@@ -147,6 +151,11 @@ pub fn init_logging() {
 /// A usage error (bad input: exit code 2).
 pub fn usage(e: impl Into<anyhow::Error>) -> CliError {
     CliError::Usage(e.into())
+}
+
+/// Another process holds the output (exit code 3).
+pub fn busy(e: impl Into<anyhow::Error>) -> CliError {
+    CliError::Busy(e.into())
 }
 
 /// A failure of the work itself (exit code 1).
