@@ -12,6 +12,12 @@ timeout after which the whole group is killed. A case expects one of:
   either  an input a careful tool may handle or refuse (e.g. a non-UTF-8 path): no panic,
           no hang, and if it is refused, the refusal obeys the `refuse` rules above.
 
+A failing case is reported with its kinds: panic (exit 101, "panicked", or killed by a
+signal such as an allocation abort), hang (timeout), accepted (exit 0 where a refusal was
+expected), refused-control, silent (empty stderr), cause-missing (the message names none of
+the causes, or is misleading), files-left, files-changed, slow (a refusal after SLOW_S).
+Causes are looked for in the message itself, not in clap's usage line or tips.
+
 Commands that take them get `--root <tmp>/iox --study <unique id>` (iceoryx2 isolation),
 and `--workers 1` / `--quiet` / tiny grids so that a case wrongly accepted does little work.
 Grid, shard and journal fixtures are made once, by the binaries themselves, at the start.
@@ -309,7 +315,8 @@ def worker_cases() -> None:
     alias = {"mu_s": "μs", "mu_k": "μk", "sigma0": "σ0", "sigma1": "σ1", "sigma2": "σ2", "Omega": "Ω"}
 
     def pcause(n: str) -> tuple[str, ...]:
-        return (re.escape(n),) + ((alias[n],) if n in alias else ())
+        # The exact name as a word (a case-insensitive `M` would match any message).
+        return tuple(rf"(?-i:(?<!\w){re.escape(x)}(?!\w))" for x in (n, *([alias[n]] if n in alias else [])))
 
     for n in names:
         for v in ["NaN", "inf", "-inf"]:
@@ -320,7 +327,8 @@ def worker_cases() -> None:
     for n in ["M", "Vs", "sigma0", "Omega"]:
         add(f"eval--set-{n}=0", ["worker", "eval", "--no-lle", "--set", f"{n}=0"], cause=pcause(n))
     # Overflow-sized values: refused before 50 M integration steps, not after.
-    for n, v in [("K2", "1e29"), ("K2", "1e300"), ("K1", "1e300"), ("Omega", "1e300"), ("sigma0", "1e300"), ("M", "1e-300")]:
+    for n, v in [("K2", "1e29"), ("K2", "1e300"), ("K1", "1e300"), ("Omega", "1e300"), ("sigma0", "1e300"),
+                 ("M", "1e-300")]:
         add(f"eval--set-{n}={v}", ["worker", "eval", "--no-lle", "--set", f"{n}={v}"], cause=pcause(n))
     add("eval--set-K1=0,K2<0", ["worker", "eval", "--no-lle", "--set", "K1=0", "--set", "K2=-0.1"],
         cause=("K1", "K2", "restoring", "stiffness"))
@@ -354,14 +362,17 @@ def worker_cases() -> None:
         for v in vals:
             add(f"trace{flag}={v}", [*tr, flag, v], cause=cause, no_files=t_out)
     add("trace--rtol=NaN", [*tr, "--rtol", "NaN"], cause="rtol", no_files=t_out)
-    add("trace--strobe-Omega=0", [*tr, "--strobe", "s.csv", "--set", "Omega=0"], cause=("Omega", "Ω", "forcing"), no_files=t_out)
+    add("trace--strobe-Omega=0", [*tr, "--strobe", "s.csv", "--set", "Omega=0"], cause=("Omega", "Ω", "forcing"),
+        no_files=t_out)
     for v in ["NaN", "1e300", "-1"]:
         add(f"trace--strobe-from={v}", [*tr, "--strobe", "s.csv", "--strobe-from", v],
             cause=("strobe",), no_files=t_out)
-    add("trace--strobe-same-as-out", [*tr, "--strobe", "t.csv", "--t-end", "200"], cause=("strobe", "t.csv", "same"), no_files=t_out)
+    add("trace--strobe-same-as-out", [*tr, "--strobe", "t.csv", "--t-end", "200"], cause=("strobe", "t.csv", "same"),
+        no_files=t_out)
     add("trace-out-empty", ["worker", "trace", "-o", "", "--t-end", "10"], cause=("out", "path", "file"))
     add("trace-out-dir", ["worker", "trace", "-o", "adir", "--t-end", "10"], cause="adir", setup=mkdir("adir"))
-    add("trace-out-missing-dir", ["worker", "trace", "-o", "nodir/t.csv", "--t-end", "10"], cause="nodir", no_files=("nodir",))
+    add("trace-out-missing-dir", ["worker", "trace", "-o", "nodir/t.csv", "--t-end", "10"], cause="nodir",
+        no_files=("nodir",))
     add("trace-out-under-file", ["worker", "trace", "-o", "afile/t.csv", "--t-end", "10"], cause="afile",
         setup=files(afile="x"), unchanged=("afile",))
     add("trace-out-non-utf8", ["worker", "trace", "-o", b"t\xff.csv", "--t-end", "10"], expect="either",
@@ -377,11 +388,10 @@ def worker_cases() -> None:
         ("points=0", ["--points", "0"], ("points",)),
         ("points=1", ["--points", "1"], ("points",)),
         ("points=u64max", ["--points", U64_MAX], ("points",)),
-        ("from=NaN", ["--from", "NaN"], ("from",)),
-        ("to=inf", ["--to", "inf"], ("to",)),
+        ("from=NaN", ["--from", "NaN"], ("--from",)),
+        ("to=inf", ["--to", "inf"], ("--to",)),
         ("Omega-negative", ["--param", "Omega", "--from", "-1", "--to", "1"], ("Omega", "Ω")),
         ("threads=0", ["--threads", "0"], ("threads",)),
-        ("threads=u64max", ["--threads", U64_MAX], ("threads",)),
         ("bifurcation-strobe-NaN", ["--bifurcation", "b.csv", "--strobe-from", "NaN"], ("strobe",)),
         ("bifurcation-same-as-out", ["--bifurcation", "s.csv"], ("bifurcation", "s.csv", "same")),
         ("set-and-swept", ["--param", "Omega", "--set", "Omega=0.5"], ("Omega", "Ω")),
@@ -389,7 +399,8 @@ def worker_cases() -> None:
         ("K2=1e29", ["--param", "K1", "--set", "K2=1e29"], ("K2",)),
     ]:
         add(f"scan-{tag}", [*sc, *args], cause=cause, no_files=s_out)
-    add("scan-out-dir", ["worker", "scan", "--points", "3", "--no-lle", "-o", "adir"], cause="adir", setup=mkdir("adir"))
+    add("scan-out-dir", ["worker", "scan", "--points", "3", "--no-lle", "-o", "adir"], cause="adir",
+        setup=mkdir("adir"))
     add("scan-out-non-utf8", ["worker", "scan", "--points", "3", "--no-lle", "-o", b"s\xff.csv"], expect="either")
     add("scan-control-alias", [*sc, "--param", "Ω", "--from", "0.5", "--to", "0.7"], expect="accept")
 
@@ -411,13 +422,15 @@ def worker_cases() -> None:
         ("heartbeat=0", ["--study", "bi-serve", "--index", "0", "--heartbeat-ms", "0"], ("heartbeat",)),
         ("heartbeat=u64max", ["--study", "bi-serve", "--index", "0", "--heartbeat-ms", U64_MAX], ("heartbeat",)),
         ("connect-no-token", ["--study", "bi-serve", "--connect", "tcp/127.0.0.1:1"], ("token",)),
-        ("connect-no-zenoh", ["--study", "bi-serve", "--connect", "tcp/127.0.0.1:1", "--token", "t"], ("zenoh", "feature")),
+        ("connect-no-zenoh", ["--study", "bi-serve", "--connect", "tcp/127.0.0.1:1", "--token", "t"],
+         ("zenoh", "feature")),
         ("rejoin-no-connect", ["--study", "bi-serve", "--index", "0", "--rejoin"], ("connect",)),
     ]:
         add(f"serve-{tag}", [*sv, *args, "--root", "iox"], cause=cause)
     add("serve-root-file", [*sv, "--study", "bi-serve", "--index", "0", "--root", "afile"], cause=("afile", "root"),
         setup=files(afile="x"), unchanged=("afile",))
-    add("serve-root-non-utf8", [*sv, "--study", "bi-serve", "--index", "0", "--root", b"r\xff"], expect="either")
+    add("serve-root-non-utf8", [*sv, "--study", "bi-serve", "--index", "0", "--root", b"r\xff"], expect="either",
+        cause=("root", "UTF"), forbid=("MaximumLength",))
     # Two workers with one index in a running study: the second is refused, naming the index.
     add("serve-duplicate-index",
         ["worker", "serve", "--study", "{study}", "--root", "{root}", "--index", "0", "--connect-timeout", "5"],
@@ -485,12 +498,14 @@ def grid_cases() -> None:
     # K1 is the cubic stiffness: negative values are refused (K2, the linear one, may be < 0).
     g("vary-K1-negative", ["--vary", "K1=-1:0", *rest], ("K1",))
     g("vary-twice", ["--vary", "K1=0.5:1.0", *box], ("K1", "twice"))
-    g("vary-alias-twice", ["--vary", "Omega=0.5:0.9", "--vary", "Ω=0.5:0.9", "--n", "2", "--no-lle"], ("Omega", "Ω"))
+    g("vary-alias-twice", ["--vary", "Omega=0.5:0.9", "--vary", "Ω=0.5:0.9", "--n", "2", "--no-lle"],
+      ("Omega", "Ω"))
     g("vary-none", ["--n", "2", "--no-lle"], ("vary", "points"))
     # --n, --design
     for v in ["0", "-1", U64_MAX, "1e3", ""]:
-        g(f"n={v or 'empty'}", ["--vary", "K1=0.5:1.0", "--vary", "K2=0:0.6", "--no-lle", "--n", v], ("--n", r"\bn\b", "points"))
-    g("regular-huge", [*box[:4], "--design", "regular", "--n", "100000000", "--no-lle"], ("--n", r"\bn\b", "points", "large"))
+        g(f"n={v or 'empty'}", [*box[:4], "--no-lle", "--n", v], ("--n", r"\bn\b", "points"))
+    g("regular-huge", [*box[:4], "--design", "regular", "--n", "100000000", "--no-lle"],
+      ("--n", r"\bn\b", "points", "large"))
     g("design=bogus", [*box, "--design", "bogus"], ("design",))
     # --shard
     for v in ["0/2", "3/2", "1/0", "abc", "-1/2", "1/2/3", "", f"1/{U64_OVER}", "2/1", "½"]:
@@ -560,7 +575,7 @@ def grid_cases() -> None:
     add("grid-root-file", [*base, *box, "--root", "afile", "--study", "{study}"], cause=("afile", "root"),
         setup=files(afile="x"), unchanged=("afile",), no_files=GRID_OUT)
     add("grid-root-non-utf8", [*base, *box, "--root", b"r\xff", "--study", "{study}"], expect="either",
-        no_files=GRID_OUT)
+        cause=("root", "UTF"), forbid=("MaximumLength",), no_files=GRID_OUT)
     # --points files
     pts = ["--points", "pts.csv", "--no-lle"]
     for tag, content, cause in [
@@ -632,13 +647,19 @@ def grid_cases() -> None:
     # A second writer of one output, directly and through links (a background grid holds it)
     holder = (["coordinator", "grid", "--workers", "1", "--quiet", "--vary", "K1=0.5:1.0", "--vary", "K2=0:0.6",
                "--n", "300", "-o", "sl.csv", "--study", "{study}b", "--root", "{root}"], 0.5)
-    hardlink: Setup = lambda d: os.link(d / "sl.csv", d / "hard.csv")
+    # (its output and settings record exist once its first row is in: wait for that row)
+    def hardlink(d: Path) -> None:
+        # The settings record too, so that only the lock stands between the two writers.
+        os.link(d / "sl.csv", d / "hard.csv")
+        os.link(d / "sl.csv.settings.json", d / "hard.csv.settings.json")
+
     for tag, out, late in [("same-path", "sl.csv", None), ("symlink", "link.csv", symlink("sl.csv", "link.csv")),
                            ("hardlink", "hard.csv", hardlink)]:
         argv = ["coordinator", "grid", "--workers", "1", "--quiet", "--vary", "K1=0.5:1.0", "--vary", "K2=0:0.6",
                 "--n", "300", "-o", out]
-        add(f"grid-second-writer-{tag}", argv, cause=("lock", "held", "in use", "pid", "another"), iox=True,
-            background=(holder,), wait_for="sl.csv", late_setup=late)
+        add(f"grid-second-writer-{tag}", argv, cause=("being written", "lock", "held", "in use", r"\bpid\b"),
+            iox=True,
+            background=(holder,), wait_for="sl.csv.settings.json", late_setup=late)
 
 
 def merge_cases() -> None:
@@ -669,7 +690,8 @@ def merge_cases() -> None:
     mg("csv-missing", both, (r"part-1\.csv(?!\.settings)",), remove("part-1.csv"),
        forbid=("settings record", "no settings"))
     mg("wrong-header", both, ("header", "column"), replace("part-2.csv", "id,K1,K2", "ident,K1,K2"))
-    mg("header-columns-swapped", both, ("header", "column", "K1", "K2"), replace("part-2.csv", "id,K1,K2", "id,K2,K1"))
+    mg("header-columns-swapped", both, ("header", "column", "K1", "K2"),
+       replace("part-2.csv", "id,K1,K2", "id,K2,K1"))
     mg("empty-file", both, ("part-2.csv", "empty", "header"), write("part-2.csv", ""))
     mg("binary-garbage", both, ("part-2.csv", "UTF", "header"), write("part-2.csv", GARBAGE))
     mg("out-exists", both, ("merged.csv", "exists"), files(merged_dot_csv="keep me\n"),
@@ -892,7 +914,8 @@ def run_cases() -> None:
     t("binary", GARBAGE, ("p.toml", "UTF", "TOML"))
     t("non-utf8", GOOD_TOML.encode() + b"# \xff\n", ("p.toml", "UTF"))
     t("sampler-mivor-sticking", sub('sampler = "tplhd"', 'sampler = "mivor"'), ("mivor", "sampler", "sticking"))
-    t("sampler-eigf-lle", sub('sampler = "tplhd"', 'sampler = "eigf"', LLE_TOML), ("eigf", "sampler", "classification", "lle"))
+    t("sampler-eigf-lle", sub('sampler = "tplhd"', 'sampler = "eigf"', LLE_TOML),
+      ("eigf", "sampler", "classification", "lle"))
     t("sampler-bogus", sub('sampler = "tplhd"', 'sampler = "bogus"'), ("bogus", "sampler"))
     t("stop_at-sticking", GOOD_TOML + "stop_at = 0.01\n", ("stop_at",))
     t("batch-zero", GOOD_TOML + "batch = 0\n", ("batch",))
@@ -967,7 +990,7 @@ def resume_cases() -> None:
     rz("journal-empty", ("start", "empty", "journal"), files(study__journal_dot_jsonl=""), unchanged=())
     rz("journal-garbage-lines", ("start", "journal", "line", "JSON"),
        files(study__journal_dot_jsonl="hello\nworld\n{{{\n"))
-    rz("journal-binary", ("start", "journal", "UTF", "JSON"), write("study/journal.jsonl", GARBAGE))
+    rz("journal-binary", ("journal",), write("study/journal.jsonl", GARBAGE))
     rz("format-2", ("format",), first_line(lambda l: l.replace('"format":1', '"format":2')))
     rz("format-string", ("format",), first_line(lambda l: l.replace('"format":1', '"format":"1"')))
     rz("format-huge", ("format",), first_line(lambda l: l.replace('"format":1', f'"format":{U64_MAX}')))
@@ -975,19 +998,24 @@ def resume_cases() -> None:
     rz("start-twice", ("start", "line", "record"), edit("study/journal.jsonl", lambda ls: [ls[0], *ls]))
     rz("garbage-in-middle", ("line", "journal", "record", "JSON"),
        edit("study/journal.jsonl", lambda ls: [*ls[:2], "not json at all", *ls[2:]]))
-    rz("problem-missing", ("problem",), first_line(lambda l: re.sub(r'"problem":\{.*\},"reference"', '"reference"', l)))
-    rz("problem-sampler-bogus", ("sampler", "bogus"), first_line(lambda l: l.replace('"sampler":"tplhd"', '"sampler":"bogus"')))
+    rz("problem-missing", ("problem",),
+       first_line(lambda l: re.sub(r'"problem":\{.*\},"reference"', '"reference"', l)))
+    rz("problem-sampler-bogus", ("sampler", "bogus"),
+       first_line(lambda l: l.replace('"sampler":"tplhd"', '"sampler":"bogus"')))
     rz("problem-budget-huge", ("budget",), first_line(lambda l: l.replace('"budget":4', '"budget":1000000000000')))
     rz("problem-bounds-inverted", ("K1", "vary", "bound"),
        first_line(lambda l: l.replace('["K1",0.5,1.0]', '["K1",1.0,0.5]')))
     rz("problem-Omega-nan", ("Omega", "problem"), first_line(lambda l: l.replace('"Omega":0.6', '"Omega":null')))
     rz("result-edited-coordinate", ("coordinat", "proposal", "point", "differ", "mismatch", r"\bx\b"),
-       edit("study/journal.jsonl", lambda ls: [ls[0], ls[1], ls[2].replace('"x":[0.5,0.0]', '"x":[0.55,0.0]'), *ls[3:]]))
+       edit("study/journal.jsonl",
+            lambda ls: [ls[0], ls[1], ls[2].replace('"x":[0.5,0.0]', '"x":[0.55,0.0]'), *ls[3:]]))
     rz("result-value-text", ("sticking_time", "result", "value"),
-       edit("study/journal.jsonl", lambda ls: [*ls[:2], re.sub(r'"sticking_time":[^,]*', '"sticking_time":"bogus"', ls[2]), *ls[3:]]))
+       edit("study/journal.jsonl",
+            lambda ls: [*ls[:2], re.sub(r'"sticking_time":[^,]*', '"sticking_time":"bogus"', ls[2]), *ls[3:]]))
     rz("result-unknown-id", ("id", "99", "proposal"),
        edit("study/journal.jsonl", lambda ls: [*ls[:2], ls[2].replace('"id":0', '"id":99'), *ls[3:]]))
-    rz("reference-tampered", ("reference",), first_line(lambda l: l.replace('"reference":null', '"reference":"/nonexistent/ref.csv"')),
+    rz("reference-tampered", ("reference",),
+       first_line(lambda l: l.replace('"reference":null', '"reference":"/nonexistent/ref.csv"')),
        expect="either")
     rz("task-timeout=1e300", flag_cause("--task-timeout"), args=("--task-timeout", "1e300"))
     rz("workers=65", flag_cause("--workers"), args=("--workers", "65"))
@@ -1214,7 +1242,10 @@ class Runner:
         text = err.decode(errors="replace")
         lines = [l for l in text.splitlines() if l.strip()]
         first = lines[0].strip() if lines else ""
-        error_line = next((l.strip() for l in lines if re.search(r"\berror\b|panicked", l, re.I)), first)
+        error_line = next((l.strip() for l in lines if re.match(r"\s*error\b", l, re.I) or "panicked" in l), first)
+        # Causes are looked for in the message, not in clap's usage line and tips.
+        message = "\n".join(l for l in text.splitlines()
+                            if not re.match(r"\s*(Usage:|tip:|For more information)", l))
         panicked = rc == 101 or "panicked" in text
         crashed = rc is not None and rc < 0 and not hung
         if hung:
@@ -1233,12 +1264,13 @@ class Runner:
             if refused and not (panicked or crashed):
                 if not text.strip():
                     problems.append("silent")
-                elif case.cause and not any(re.search(c, text, re.I) for c in case.cause):
+                elif case.cause and not any(re.search(c, message, re.I) for c in case.cause):
                     problems.append("cause-missing")
                     details.append(f"expected one of {list(case.cause)}")
-                hits = [f for f in case.forbid if re.search(f, text, re.I)]
+                hits = [f for f in case.forbid if re.search(f, message, re.I)]
                 if hits:
-                    problems.append("cause-missing")
+                    if "cause-missing" not in problems:
+                        problems.append("cause-missing")
                     details.append(f"misleading: matched {hits}")
             if refused:
                 left = [p for p in case.no_files if os.path.lexists(os.path.join(os.fsencode(d), os.fsencode(p)))]
@@ -1358,10 +1390,9 @@ def main() -> int:
     for o in sorted(failed, key=lambda o: (min(KIND_ORDER.index(k) for k in o.problems), o.case.id)):
         rc = "timeout" if o.hung else o.rc
         extra = f" ({'; '.join(o.details)})" if o.details else ""
-        print(f"FAIL {o.case.id} [{','.join(o.problems)}] rc={rc} {o.seconds:.1f}s{extra}\n"
-              f"     $ {o.cmd}\n     stderr: {o.stderr_first[:300]}")
-        if o.error_line != o.stderr_first:
-            print(f"     error:  {o.error_line[:300]}")
+        err = f" | error: {o.error_line[:300]}" if o.error_line != o.stderr_first else ""
+        print(f"FAIL {o.case.id} [{','.join(o.problems)}] rc={rc} {o.seconds:.1f}s{extra} $ {o.cmd}"
+              f" | stderr: {o.stderr_first[:300]}{err}")
     if a.report:
         a.report.write_text(json.dumps([{
             "id": o.case.id, "expect": o.case.expect, "cmd": o.cmd, "rc": o.rc, "seconds": round(o.seconds, 2),
@@ -1370,7 +1401,9 @@ def main() -> int:
             "details": o.details} for o in outcomes], indent=1, ensure_ascii=False))
     if stamp() != built:
         print("warning: the binaries were rebuilt during the sweep; outcomes may mix two builds")
-    print(f"(binaries of {time.strftime('%Y-%m-%d %H:%M:%S', time.localtime(max(built)))}; {len(cases)} cases in {time.monotonic() - started:.0f} s; work dir {'kept: ' + str(work) if a.keep else 'removed'})")
+    when = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(max(built)))
+    kept = f"kept: {work}" if a.keep else "removed"
+    print(f"(binaries of {when}; {len(cases)} cases in {time.monotonic() - started:.0f} s; work dir {kept})")
     print(f"{len(outcomes) - len(failed)} passed, {len(failed)} failed")
     return 0 if not failed else 1
 

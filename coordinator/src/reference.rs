@@ -259,6 +259,35 @@ pub fn compute(
     load(&path, problem)
 }
 
+/// Refuses a reference grid that does not describe `problem`: a point outside its box, or a
+/// settings record beside it (a grid output's) whose fixed parameters or evaluation settings
+/// differ from the problem's. A file without a record (a compact export, found by the hash
+/// in its name; a hand-made table) is checked for its box only.
+fn check_fits(
+    path: &Path,
+    problem: &Problem,
+    rows: &[(u64, Vec<f64>, f64)],
+    invalid: &dyn Fn(String) -> ReferenceError,
+) -> Result<(), ReferenceError> {
+    for (j, &(name, lo, hi)) in problem.vary.iter().enumerate() {
+        if let Some((id, x, _)) = rows.iter().find(|r| !(lo..=hi).contains(&r.1[j])) {
+            return Err(invalid(format!(
+                "point {id} has {name} = {}, outside the problem's box [{lo}, {hi}]: a \
+                 reference of another box",
+                x[j]
+            )));
+        }
+    }
+    match crate::grid::settings_differences(path, &plan(problem, 2)?)? {
+        Some(diff) if !diff.is_empty() => Err(invalid(format!(
+            "computed with other fixed parameters or settings than problem {}: {}",
+            problem.name,
+            diff.join("; ")
+        ))),
+        Some(_) | None => Ok(()),
+    }
+}
+
 /// Loads a reference grid CSV (as written by `coordinator grid` or `reference`).
 pub fn load(path: &Path, problem: &Problem) -> Result<ReferenceSet, ReferenceError> {
     let table = Table::read(path)?;
@@ -323,6 +352,7 @@ pub fn load(path: &Path, problem: &Problem) -> Result<ReferenceSet, ReferenceErr
     if rows.is_empty() {
         return Err(invalid("no successful points".into()));
     }
+    check_fits(path, problem, &rows, &invalid)?;
     rows.sort_by_key(|r| r.0);
     Ok(ReferenceSet {
         x: rows.iter().map(|r| r.1.clone()).collect(),

@@ -95,6 +95,40 @@ impl EvalSettings {
     }
 }
 
+/// Steps of the adaptive integrator per natural period of the spring, measured on the
+/// oscillator at the default tolerances (K2 = 1e4 … 1e8: 2.7e5 … 2.5e7 accepted steps over
+/// 250 s, 60–65 per period of `√(K2/M)`).
+const STEPS_PER_PERIOD: f64 = 60.0;
+
+/// Refuses, before any integration, a spring so stiff that one stretch of the adaptive
+/// integration (the sticking window's end; a Lyapunov transient or block) would need more
+/// than twice the step budget: the natural period `2π/√(K/M)` (K the larger of K1, K2, at
+/// unit deflection) resolved by [`STEPS_PER_PERIOD`] steps. Such a point would otherwise run
+/// the whole budget (tens of seconds to minutes) and fail anyway; the factor 2 keeps the
+/// estimate from refusing a point that could still succeed.
+pub fn check_stiffness(p: &Params, s: &EvalSettings) -> Result<(), EvalError> {
+    let k = p.k1.abs().max(p.k2.abs());
+    let omega = (k / p.m).sqrt();
+    let mut stretch = s.sticking.t_end;
+    if let Some(l) = &s.lyapunov {
+        if !matches!(l.method, lyapunov::Method::AxisJacobian { .. }) {
+            stretch = stretch
+                .max(l.t_transient)
+                .max(l.t_average / l.blocks.max(1) as f64);
+        }
+    }
+    let steps = stretch * omega / std::f64::consts::TAU * STEPS_PER_PERIOD;
+    let budget = s.solver.max_steps as f64;
+    if steps > 2.0 * budget || !steps.is_finite() {
+        return Err(EvalError::TooStiff {
+            stiffness: k,
+            steps,
+            budget: s.solver.max_steps,
+        });
+    }
+    Ok(())
+}
+
 /// Why an evaluation failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum EvalError {
@@ -107,6 +141,20 @@ pub enum EvalError {
     /// The Lyapunov estimate failed (or its settings are invalid).
     #[error(transparent)]
     Lyapunov(#[from] LyapunovError),
+    /// The spring is too stiff to integrate within the step budget ([`check_stiffness`]).
+    #[error(
+        "a stiffness of {stiffness:e} (the larger of K1, K2) makes the spring's period so \
+         short that the integration would need about {steps:.1e} steps, more than twice the \
+         budget of {budget}: refused before any work (lower K1/K2, or raise the step budget)"
+    )]
+    TooStiff {
+        /// The larger of |K1|, |K2|.
+        stiffness: f64,
+        /// The estimated step count of the longest stretch.
+        steps: f64,
+        /// The step budget.
+        budget: u64,
+    },
     /// The paper's estimator gave an exponent only a numerically unstable RK4 map produces.
     #[error(
         "the paper's estimator gave LLE = {lle:.3} 1/s: its RK4 map with h = {step} s is \
@@ -144,6 +192,7 @@ pub struct Evaluation {
 /// sticking time and, if requested, the Lyapunov estimate along the same reference
 /// trajectory.
 pub fn evaluate(p: &Params, s: &EvalSettings) -> Result<Evaluation, EvalError> {
+    check_stiffness(p, s)?;
     let Some(ls) = &s.lyapunov else {
         let r = sticking_time(p, s)?;
         return Ok(Evaluation {
@@ -221,6 +270,7 @@ pub struct StickingOutcome {
 /// Integrates the oscillator alone from [`INITIAL_STATE`] to the end of the sticking window
 /// and returns the sticking time (the Lyapunov settings are ignored).
 pub fn sticking_time(p: &Params, s: &EvalSettings) -> Result<StickingOutcome, EvalError> {
+    check_stiffness(p, s)?;
     s.sticking.validate()?;
     let start = Instant::now();
     let osc = Oscillator::new(*p);

@@ -132,6 +132,16 @@ pub enum ParamError {
         /// The accepted names.
         known: String,
     },
+    /// A parameter assigned twice (perhaps under two of its names).
+    #[error("parameter {name} is set twice ('{first}' and '{second}'): give it once")]
+    Repeated {
+        /// Parameter.
+        name: ParamName,
+        /// The first assignment.
+        first: String,
+        /// The second.
+        second: String,
+    },
     /// A `NAME=VALUE` assignment without `=`.
     #[error("expected NAME=VALUE, got '{text}'")]
     Malformed {
@@ -292,6 +302,28 @@ impl RawParams {
         Ok(self.set(name, v))
     }
 
+    /// The defaults with the `NAME=VALUE` assignments applied (names as
+    /// [`RawParams::set_assignment`] takes them); a parameter assigned twice, under any of
+    /// its names, is refused rather than the last value silently winning.
+    pub fn from_assignments<S: AsRef<str>>(list: &[S]) -> Result<Self, ParamError> {
+        let mut raw = Self::default();
+        let mut given: Vec<(ParamName, String)> = Vec::new();
+        for a in list {
+            let a = a.as_ref();
+            raw.set_assignment(a)?;
+            let name: ParamName = a.split_once('=').map_or(a, |(n, _)| n).trim().parse()?;
+            if let Some((_, first)) = given.iter().find(|(n, _)| *n == name) {
+                return Err(ParamError::Repeated {
+                    name,
+                    first: first.clone(),
+                    second: a.to_owned(),
+                });
+            }
+            given.push((name, a.to_owned()));
+        }
+        Ok(raw)
+    }
+
     /// Validates every rule of docs/methods.md §1.
     pub fn check(&self) -> Result<Params, ParamError> {
         for p in ParamName::ALL {
@@ -316,7 +348,7 @@ impl RawParams {
                 });
             }
         }
-        let rules: [(ParamName, bool, &'static str); 5] = [
+        let rules: [(ParamName, bool, &'static str); 6] = [
             (
                 ParamName::Omega,
                 v(ParamName::Omega) > 0.0,
@@ -343,6 +375,12 @@ impl RawParams {
                 v(ParamName::K1) >= 0.0,
                 "must be >= 0: a negative cubic stiffness turns the spring repulsive at large \
                  deflection and the mass escapes",
+            ),
+            (
+                ParamName::K2,
+                v(ParamName::K1) > 0.0 || v(ParamName::K2) >= 0.0,
+                "must be >= 0 when K1 = 0: the restoring force K1 X³ + K2 X is then repulsive \
+                 at every deflection and the mass escapes",
             ),
         ];
         if let Some(&(name, _, rule)) = rules.iter().find(|r| !r.1) {

@@ -100,10 +100,7 @@ pub(super) fn parse_vary(s: &str) -> anyhow::Result<(ParamName, f64, f64)> {
 }
 
 pub(super) fn grid(a: GridArgs) -> Result<(), CliError> {
-    let mut base = dynamics::params::RawParams::default();
-    for s in &a.params.set {
-        base.set_assignment(s).map_err(usage)?;
-    }
+    let base = dynamics::params::RawParams::from_assignments(&a.params.set).map_err(usage)?;
     base.check().map_err(usage)?;
     let settings = worker::cli::eval_settings(&a.solver, &a.sticking, &a.lyapunov)?;
     if let Some(points) = &a.points {

@@ -379,8 +379,17 @@ fn obtain_reference(
                     .map_err(run_err)
             }
         }
-        file => crate::reference::load(std::path::Path::new(file), p)
-            .map(Some)
-            .map_err(usage),
+        file => {
+            let path = std::path::Path::new(file);
+            let r = crate::reference::load(path, p).map_err(usage)?;
+            if !crate::grid::settings_path(&crate::lock::canonical(path)).exists() {
+                tracing::warn!(
+                    "{file}: no settings record beside it, so only its box was checked against \
+                     problem {}, not its fixed parameters and evaluation settings",
+                    p.name
+                );
+            }
+            Ok(Some(r))
+        }
     }
 }

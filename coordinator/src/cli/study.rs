@@ -116,8 +116,12 @@ pub(super) fn run_study(a: RunStudyArgs) -> Result<(), CliError> {
         p.stop_at = a.stop_at;
     }
     p.validate().map_err(usage)?;
-    if a.repeat == 0 {
-        return Err(usage(anyhow!("--repeat must be at least 1")));
+    const MAX_REPEAT: usize = 1000;
+    if !(1..=MAX_REPEAT).contains(&a.repeat) {
+        return Err(usage(anyhow!(
+            "--repeat {} must lie in [1, {MAX_REPEAT}]",
+            a.repeat
+        )));
     }
     let mut run_args = a.run.clone();
     if run_args.workers.is_none() {
@@ -156,7 +160,7 @@ pub(super) fn run_study(a: RunStudyArgs) -> Result<(), CliError> {
     let mut short = Vec::new();
     for rep in 0..a.repeat {
         let mut pr = p.clone();
-        pr.seed = p.seed + rep as u64;
+        pr.seed = p.seed.wrapping_add(rep as u64);
         let dir = if a.repeat == 1 {
             base.clone()
         } else {
@@ -216,17 +220,29 @@ pub(super) fn resume_study(
 ) -> Result<(), CliError> {
     let (cfg, wait) = run.dispatch_config()?;
     let journal = dir.join("journal.jsonl");
-    if !journal.exists() {
-        return Err(usage(anyhow!("{} has no journal.jsonl", dir.display())));
+    if !journal.is_file() {
+        return Err(usage(anyhow!(
+            "{} has no journal.jsonl{}",
+            dir.display(),
+            if journal.exists() {
+                " file (it is not a regular file)"
+            } else {
+                ""
+            }
+        )));
     }
     // The reference set of the journaled problem, if cached.
     let (records_problem, reference) = {
-        let text = std::fs::read_to_string(&journal).map_err(run_err)?;
+        let text = std::fs::read_to_string(&journal)
+            .with_context(|| format!("reading {}", journal.display()))
+            .map_err(usage)?;
         let first: serde_json::Value = text
             .lines()
             .next()
             .and_then(|l| serde_json::from_str(l).ok())
             .ok_or_else(|| usage(anyhow!("{}: no start record", journal.display())))?;
+        crate::study::check_journal_format(&first)
+            .map_err(|e| usage(anyhow!("{}: {e}", journal.display())))?;
         let p = crate::study::problem_from_json(&first["problem"])
             .map_err(|e| usage(anyhow!("{}: {e}", journal.display())))?;
         // The reference set the study was started with, else the cached one.

@@ -137,6 +137,9 @@ pub struct Sweep {
     pub dead: Vec<u32>,
 }
 
+/// How long a starting worker keeps the others at one task each ([`Ledger::assign`]).
+pub const WARMUP: Duration = Duration::from_secs(1);
+
 /// Pure bookkeeping of workers and tasks.
 #[derive(Debug)]
 pub struct Ledger {
@@ -328,16 +331,30 @@ impl Ledger {
     }
 
     /// Assigns queued tasks to ready workers with room; returns the messages to send.
+    ///
+    /// While a spawned worker is still starting (at most [`WARMUP`] after it was expected), a
+    /// ready worker holds one task at a time: a short queue is spread over the workers as
+    /// they arrive instead of filling the buffer of the first one to say hello.
     pub fn assign(&mut self, now: Instant) -> Vec<(u32, Task)> {
         let mut out = Vec::new();
+        let warming = self.slots.values().any(|s| {
+            s.state == SlotState::Starting && now.saturating_duration_since(s.last_seen) < WARMUP
+        });
         loop {
             let mut progressed = false;
-            let ready: Vec<u32> = self
+            // The least loaded first: a newcomer gets the next task, not a busy worker's
+            // buffer.
+            let mut ready: Vec<(usize, u32)> = self
                 .slots
                 .iter()
-                .filter(|(_, s)| s.state == SlotState::Ready && s.held.len() < s.capacity)
-                .map(|(&w, _)| w)
+                .filter(|(_, s)| {
+                    s.state == SlotState::Ready
+                        && s.held.len() < if warming { 1 } else { s.capacity }
+                })
+                .map(|(&w, s)| (s.held.len(), w))
                 .collect();
+            ready.sort_unstable();
+            let ready = ready.into_iter().map(|(_, w)| w);
             for w in ready {
                 let Some(id) = self.queue.pop_front() else {
                     return out;
@@ -454,6 +471,40 @@ mod tests {
         assert!(!l.result(result(&t, w), t0), "duplicate ignored");
         assert_eq!(l.take_done().len(), 1);
         assert_eq!(l.assign(t0).len(), 1, "room for one more");
+    }
+
+    /// Issue 23, item 9: a 2-point grid went to the first worker to say hello while the
+    /// other idled. While a worker is starting, the ready ones get one task each; the rest
+    /// waits for the newcomer, and after the warm-up the buffers fill as before.
+    #[test]
+    fn a_short_queue_waits_for_a_starting_worker() {
+        let mut l = Ledger::new(LedgerLimits::default());
+        let t0 = Instant::now();
+        l.expect(0, t0);
+        l.expect(1, t0);
+        l.hello(0, 100, 2, t0);
+        for i in 0..2 {
+            l.submit(job(i));
+        }
+        let first = l.assign(t0);
+        assert_eq!(first.iter().map(|(w, _)| *w).collect::<Vec<_>>(), [0]);
+        l.hello(1, 101, 2, t0);
+        let second = l.assign(t0);
+        assert_eq!(second.iter().map(|(w, _)| *w).collect::<Vec<_>>(), [1]);
+        // A worker that never starts holds nobody back past the warm-up.
+        let mut l = Ledger::new(LedgerLimits::default());
+        l.expect(0, t0);
+        l.expect(1, t0);
+        l.hello(0, 100, 2, t0);
+        for i in 0..2 {
+            l.submit(job(i));
+        }
+        assert_eq!(l.assign(t0).len(), 1);
+        assert_eq!(
+            l.assign(t0 + WARMUP).len(),
+            1,
+            "the buffer fills after the warm-up"
+        );
     }
 
     #[test]

@@ -33,6 +33,17 @@ struct ShardFile {
 }
 
 fn read_shard(path: &Path) -> Result<ShardFile, GridError> {
+    if !path.is_file() {
+        return Err(err(format!(
+            "{}: {}",
+            path.display(),
+            if path.exists() {
+                "not a regular file (a shard output CSV)"
+            } else {
+                "no such shard output"
+            }
+        )));
+    }
     let side = settings_path(path);
     let text = std::fs::read_to_string(&side).map_err(|e| {
         err(format!(

@@ -19,7 +19,9 @@ mod merge;
 mod results;
 
 pub use merge::{merge, MergeSummary};
-pub use results::{format_row, lock_path, settings_path, Reopen, ResultsFile};
+pub use results::{
+    format_row, lock_path, settings_differences, settings_path, Reopen, ResultsFile,
+};
 
 /// Fixed columns after the parameter columns.
 const RESULT_COLUMNS: &str =
@@ -90,6 +92,14 @@ pub enum GridError {
         index: usize,
         /// The rule broken.
         source: ParamError,
+    },
+    /// A point cannot be simulated with these settings (refused before any work).
+    #[error("point {index}: {source}")]
+    Infeasible {
+        /// 0-based point index.
+        index: usize,
+        /// Why.
+        source: dynamics::eval::EvalError,
     },
     /// The design cannot be built.
     #[error(transparent)]
@@ -207,8 +217,12 @@ impl GridPlan {
                 for (n, x) in names.iter().zip(v) {
                     r.set(*n, *x);
                 }
-                r.check()
-                    .map_err(|source| GridError::Params { index, source })
+                let p = r
+                    .check()
+                    .map_err(|source| GridError::Params { index, source })?;
+                dynamics::eval::check_stiffness(&p, &settings)
+                    .map_err(|source| GridError::Infeasible { index, source })?;
+                Ok::<_, GridError>(p)
             })
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Self {

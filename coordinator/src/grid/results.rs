@@ -55,6 +55,29 @@ pub(super) fn fingerprint(names: &[&str], values: impl Iterator<Item = f64>) -> 
     crate::problem::fnv1a(&text)
 }
 
+/// The differences between the fixed parameters and evaluation settings recorded beside the
+/// grid output `out` and those of `plan` (`name: file's value, now`), or `None` when `out`
+/// has no settings record. Protocol version, shard and plan size are not compared.
+pub fn settings_differences(out: &Path, plan: &GridPlan) -> Result<Option<Vec<String>>, GridError> {
+    let record_path = settings_path(&crate::lock::canonical(out));
+    let text = match std::fs::read_to_string(&record_path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(io(&record_path)(e)),
+    };
+    let old: serde_json::Value = serde_json::from_str(&text).map_err(|e| GridError::Csv {
+        path: record_path.clone(),
+        line: e.line(),
+        detail: format!("not a settings record: {e}"),
+    })?;
+    let new = settings_record(plan);
+    let mut diff = Vec::new();
+    for key in ["fixed", "settings"] {
+        differences(&old[key], &new[key], key, &mut diff);
+    }
+    Ok(Some(diff))
+}
+
 /// The differences between two settings records, `path: old → new`, leaves only.
 fn differences(old: &serde_json::Value, new: &serde_json::Value, at: &str, out: &mut Vec<String>) {
     use serde_json::Value::Object;

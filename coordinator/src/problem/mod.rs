@@ -85,6 +85,9 @@ pub enum PaperFigures {
     },
 }
 
+/// The largest budget of a study (see [`Problem::validate`]).
+pub const MAX_BUDGET: usize = 10_000;
+
 /// Everything a study needs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Problem {
@@ -221,7 +224,10 @@ impl Problem {
             for v in [lo, hi] {
                 let mut r = self.base.clone();
                 r.set(n, v);
-                r.check()?;
+                let p = r.check()?;
+                // Monotone in |K1| and |K2|: the corners of each coordinate cover the box.
+                dynamics::eval::check_stiffness(&p, &self.eval)
+                    .map_err(|e| setting("vary", format!("{n} = {v}: {e}")))?;
             }
         }
         self.base.check()?;
@@ -241,6 +247,26 @@ impl Problem {
                     "the oscillator has no analytic Jacobian: use the perturbation method",
                 ));
             }
+        }
+        if self.qoi == Qoi::StickingTime && self.sampler.classifies() {
+            return Err(setting(
+                "sampler",
+                format!(
+                    "{} classifies by the sign of the LLE; a sticking-time problem needs a \
+                     regression sampler (eigf, mepe) or a one-shot design (tplhd, random)",
+                    crate::problem::sampler_name(self.sampler)
+                ),
+            ));
+        }
+        if self.budget > MAX_BUDGET {
+            return Err(setting(
+                "budget",
+                format!(
+                    "{} exceeds the limit of {MAX_BUDGET} samples (every refit factorises an \
+                     n × n kriging matrix: 10⁴ samples cost about 10¹² operations each)",
+                    self.budget
+                ),
+            ));
         }
         if self.initial < 2 {
             return Err(setting("initial", "needs at least 2 points"));

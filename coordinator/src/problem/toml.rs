@@ -12,6 +12,24 @@ use dynamics::params::ParamName;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 
+/// Exactly two numbers, `[lower, upper]`. serde's fixed-size arrays let the TOML reader drop
+/// any numbers past the second (`[0.5, 0.7, 1.0]` became `[0.5, 0.7]`); this refuses them.
+#[derive(Debug, Clone, Copy)]
+struct Pair([f64; 2]);
+
+impl<'de> Deserialize<'de> for Pair {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let v = Vec::<f64>::deserialize(d)?;
+        match v[..] {
+            [a, b] => Ok(Pair([a, b])),
+            _ => Err(serde::de::Error::invalid_length(
+                v.len(),
+                &"exactly two numbers, [lower, upper]",
+            )),
+        }
+    }
+}
+
 /// A problem file as written (TOML). Unknown keys are errors.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -19,7 +37,7 @@ struct RawProblem {
     preset: Option<String>,
     name: Option<String>,
     qoi: Option<String>,
-    vary: Option<BTreeMap<String, [f64; 2]>>,
+    vary: Option<BTreeMap<String, Pair>>,
     fixed: Option<BTreeMap<String, f64>>,
     study: Option<RawStudy>,
     search: Option<RawSearch>,
@@ -58,7 +76,7 @@ struct RawStudy {
 struct RawEvaluation {
     rtol: Option<f64>,
     atol: Option<f64>,
-    window: Option<[f64; 2]>,
+    window: Option<Pair>,
     threshold: Option<f64>,
     lle_method: Option<String>,
     delta: Option<f64>,
@@ -100,7 +118,7 @@ pub fn from_toml(text: &str) -> Result<Problem, ProblemError> {
     if let Some(vary) = &raw.vary {
         p.vary = vary
             .iter()
-            .map(|(k, [lo, hi])| Ok((k.parse::<ParamName>()?, *lo, *hi)))
+            .map(|(k, Pair([lo, hi]))| Ok((k.parse::<ParamName>()?, *lo, *hi)))
             .collect::<Result<_, ProblemError>>()?;
         for (i, (n, _, _)) in p.vary.iter().enumerate() {
             if p.vary[..i].iter().any(|v| v.0 == *n) {
@@ -179,7 +197,7 @@ pub fn from_toml(text: &str) -> Result<Problem, ProblemError> {
         if let Some(v) = e.atol {
             ev.solver.atol = v;
         }
-        if let Some([a, b]) = e.window {
+        if let Some(Pair([a, b])) = e.window {
             ev.sticking.t_start = a;
             ev.sticking.t_end = b;
         }

@@ -304,6 +304,9 @@ struct Runner<'a> {
 
 /// Runs a new study of `p` in `run.dir` (which must not hold a journal yet).
 pub fn run(p: &Problem, run: &StudyRun) -> Result<StudyOutcome, StudyError> {
+    // A sampler that cannot be built (an impossible design) is refused before the study
+    // folder exists.
+    build_sampler(p)?;
     std::fs::create_dir_all(&run.dir).map_err(|e| out_err(&run.dir, e))?;
     let _lock = lock_study(&run.dir)?;
     let path = run.dir.join("journal.jsonl");
@@ -322,7 +325,7 @@ pub fn run(p: &Problem, run: &StudyRun) -> Result<StudyOutcome, StudyError> {
             .to_string()
     });
     journal.append(&json!({
-        "kind": "start", "format": 1, "problem": problem_to_json(p), "reference": reference,
+        "kind": "start", "format": JOURNAL_FORMAT, "problem": problem_to_json(p), "reference": reference,
     }))?;
     let mut r = Runner::new(p, run, journal)?;
     if let Err(e) = r.main_loop(&[]) {
@@ -351,6 +354,7 @@ pub fn resume(dir: &Path, mut run: StudyRun) -> Result<(Problem, StudyOutcome), 
         .first()
         .filter(|r| r["kind"] == "start")
         .ok_or_else(|| bad("the journal does not begin with a start record".into()))?;
+    check_journal_format(start).map_err(bad)?;
     let p = problem_from_json(&start["problem"]).map_err(bad)?;
     run.dir = dir.to_path_buf();
     let mut r = Runner::new(&p, &run, journal)?;
@@ -360,6 +364,22 @@ pub fn resume(dir: &Path, mut run: StudyRun) -> Result<(Problem, StudyOutcome), 
     }
     let out = r.finish()?;
     Ok((p, out))
+}
+
+/// The journal format this build writes and reads.
+pub const JOURNAL_FORMAT: u64 = 1;
+
+/// Refuses a start record of another journal format (a journal written by a newer build,
+/// or edited): its records might mean something else.
+pub fn check_journal_format(start: &Value) -> Result<(), String> {
+    match start.get("format") {
+        Some(f) if f.as_u64() == Some(JOURNAL_FORMAT) => Ok(()),
+        Some(f) => Err(format!(
+            "journal format {f}, but this build reads format {JOURNAL_FORMAT} only (a journal \
+             of another version, or edited)"
+        )),
+        None => Err("the start record has no journal format".into()),
+    }
 }
 
 fn out_err(path: &Path, e: impl std::fmt::Display) -> StudyError {

@@ -52,6 +52,17 @@ const MAX_NODES: usize = RESULTS_PUBLISHERS + 4;
 /// Transport failures.
 #[derive(Debug, thiserror::Error)]
 pub enum TransportError {
+    /// Another worker process serves this index of the study already.
+    #[error(
+        "worker index {index} of study '{study}' is served by another worker process already: \
+         give each worker its own --index"
+    )]
+    IndexInUse {
+        /// The index.
+        index: u32,
+        /// The study id.
+        study: String,
+    },
     /// A study id must be 1–32 characters of `[A-Za-z0-9_-]`.
     #[error("invalid study id '{id}': use 1-32 characters of A-Z a-z 0-9 _ -")]
     InvalidStudyId {

@@ -36,7 +36,19 @@ impl WorkerBus {
             return Err(TransportError::WorkerIndex { index });
         }
         let node = ns.node(&format!("worker-{index}"))?;
-        let tasks = Receiver::open(&node, &ns.task_service(index), Kind::Task)?;
+        // The task channel has one subscriber: a second worker of the same index is refused.
+        let tasks =
+            Receiver::open(&node, &ns.task_service(index), Kind::Task).map_err(|e| match e {
+                TransportError::Iceoryx { ref detail, .. }
+                    if detail.contains("ExceedsMaxSupportedSubscribers") =>
+                {
+                    TransportError::IndexInUse {
+                        index,
+                        study: ns.study().to_owned(),
+                    }
+                }
+                other => other,
+            })?;
         let results = Sender::open(&node, &ns.results_service(), Kind::Results)?;
         Ok(Self {
             inner: WorkerSide::Local {

@@ -55,11 +55,7 @@ pub struct ParamArgs {
 impl ParamArgs {
     /// Parses and validates the assignments.
     pub fn params(&self) -> Result<Params, dynamics::params::ParamError> {
-        let mut raw = RawParams::default();
-        for a in &self.set {
-            raw.set_assignment(a)?;
-        }
-        raw.check()
+        RawParams::from_assignments(&self.set)?.check()
     }
 }
 

@@ -35,6 +35,7 @@ pub fn eval_settings(
 pub(super) fn eval(a: EvalArgs) -> Result<(), CliError> {
     let p = a.params.params().map_err(usage)?;
     let settings = eval_settings(&a.solver, &a.sticking, &a.lyapunov)?;
+    dynamics::eval::check_stiffness(&p, &settings).map_err(usage)?;
     let r = evaluate(&p, &settings).map_err(run_err)?;
     let mut out = serde_json::json!({
         "params": params_json(&p),

@@ -200,6 +200,9 @@ fn serve(a: ServeArgs) -> Result<(), CliError> {
             Err(ServeError::Transport(TransportError::Unreachable { .. })) if sessions > 0 => {
                 ExitReason::NeverConnected
             }
+            Err(e @ ServeError::Transport(TransportError::IndexInUse { .. })) => {
+                return Err(usage(e))
+            }
             Err(e) => return Err(run_err(e)),
         };
         match reason {
