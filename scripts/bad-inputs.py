@@ -752,6 +752,10 @@ def run_cases() -> None:
 
     add("run-control", [*base, "--problem", "good.toml"], expect="accept", iox=True, setup=good)
     add("run-control-lle", [*base, "--problem", "lle.toml"], expect="accept", iox=True, setup=lle)
+    # A regression sampler on an LLE problem is a legitimate design (the sign map is then
+    # scored from a global fit, a peer of the classification samplers): accepted.
+    add("run-control-eigf-on-lle", [*base, "--problem", "lle.toml", "--sampler", "eigf"],
+        expect="accept", iox=True, setup=lle)
     # --problem
     r("problem=P9", [], ("P9",), problem="P9")
     r("problem=empty", [], ("problem",), problem="")
@@ -768,7 +772,6 @@ def run_cases() -> None:
         ("sampler=unicode", ["--sampler", "mivör"], ("mivör", "sampler"), "good.toml"),
         ("sampler-mivor-on-sticking", ["--sampler", "mivor"], ("mivor", "sampler", "sticking"), "good.toml"),
         ("sampler-u-on-sticking", ["--sampler", "u"], ("sampler", "sticking", "classification"), "good.toml"),
-        ("sampler-eigf-on-lle", ["--sampler", "eigf"], ("eigf", "sampler", "lle", "classification"), "lle.toml"),
         ("mode=turbo", ["--mode", "turbo"], ("mode", "turbo"), "good.toml"),
         ("crowding=x", ["--crowding", "x"], ("crowding",), "good.toml"),
         ("nugget=x", ["--nugget", "x"], ("nugget",), "good.toml"),
@@ -914,8 +917,6 @@ def run_cases() -> None:
     t("binary", GARBAGE, ("p.toml", "UTF", "TOML"))
     t("non-utf8", GOOD_TOML.encode() + b"# \xff\n", ("p.toml", "UTF"))
     t("sampler-mivor-sticking", sub('sampler = "tplhd"', 'sampler = "mivor"'), ("mivor", "sampler", "sticking"))
-    t("sampler-eigf-lle", sub('sampler = "tplhd"', 'sampler = "eigf"', LLE_TOML),
-      ("eigf", "sampler", "classification", "lle"))
     t("sampler-bogus", sub('sampler = "tplhd"', 'sampler = "bogus"'), ("bogus", "sampler"))
     t("stop_at-sticking", GOOD_TOML + "stop_at = 0.01\n", ("stop_at",))
     t("batch-zero", GOOD_TOML + "batch = 0\n", ("batch",))

@@ -1,7 +1,5 @@
 //! `coordinator`: thin binary over the `coordinator` library.
 
-use clap::Parser;
-
 fn main() {
     worker::cli::init_logging();
     // Before anything touches iceoryx2: termination requests kept as a set.
@@ -9,7 +7,7 @@ fn main() {
         eprintln!("error: {e}");
         std::process::exit(1);
     }
-    let cli = coordinator::cli::Cli::parse();
+    let cli: coordinator::cli::Cli = worker::cli::parse_args();
     if let Err(e) = coordinator::cli::run(cli) {
         eprintln!("error: {}", e.message());
         // Stopped by a signal: the shells' convention, 128 + its number.

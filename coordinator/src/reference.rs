@@ -259,6 +259,9 @@ pub fn compute(
     load(&path, problem)
 }
 
+/// The share of each range of the box that a reference set's points must span.
+const MIN_SPAN: f64 = 0.8;
+
 /// Refuses a reference grid that does not describe `problem`: a point outside its box, or a
 /// settings record beside it (a grid output's) whose fixed parameters or evaluation settings
 /// differ from the problem's. A file without a record (a compact export, found by the hash
@@ -275,6 +278,21 @@ fn check_fits(
                 "point {id} has {name} = {}, outside the problem's box [{lo}, {hi}]: a \
                  reference of another box",
                 x[j]
+            )));
+        }
+        // A design of n points over the box spans about (n − 1)/n of each range (a TPLHD
+        // exactly); a set over a part of the box would score the surrogate on that part only.
+        let (min, max) = rows
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| {
+                (a.min(r.1[j]), b.max(r.1[j]))
+            });
+        let n = rows.len() as f64;
+        if max - min < MIN_SPAN * (n - 1.0) / n * (hi - lo) {
+            return Err(invalid(format!(
+                "its points span {name} ∈ [{min}, {max}], less than {:.0} % of what {n} points \
+                 over the problem's range [{lo}, {hi}] span: a reference of another box",
+                100.0 * MIN_SPAN
             )));
         }
     }

@@ -95,38 +95,60 @@ impl EvalSettings {
     }
 }
 
-/// Steps of the adaptive integrator per natural period of the spring, measured on the
+/// Steps of the adaptive integrator per period of the fastest motion, measured on the
 /// oscillator at the default tolerances (K2 = 1e4 … 1e8: 2.7e5 … 2.5e7 accepted steps over
 /// 250 s, 60–65 per period of `√(K2/M)`).
 const STEPS_PER_PERIOD: f64 = 60.0;
 
-/// Refuses, before any integration, a spring so stiff that one stretch of the adaptive
-/// integration (the sticking window's end; a Lyapunov transient or block) would need more
-/// than twice the step budget: the natural period `2π/√(K/M)` (K the larger of K1, K2, at
-/// unit deflection) resolved by [`STEPS_PER_PERIOD`] steps. Such a point would otherwise run
-/// the whole budget (tens of seconds to minutes) and fail anyway; the factor 2 keeps the
-/// estimate from refusing a point that could still succeed.
+/// Refuses, before any integration, a point whose fastest time scale is so short that one
+/// stretch of `stretch` seconds of the adaptive integration would need more than twice the
+/// step budget `max_steps`: such a point would run the whole budget (tens of seconds to
+/// minutes) and fail anyway; the factor 2 keeps the estimate from refusing a point that
+/// could still succeed. The time scales are the spring's `√(K1/M)` and `√(K2/M)` (at unit
+/// deflection), the bristle contact's `√(σ0 N0/M)` and the forcing's `Ω`, each resolved by
+/// [`STEPS_PER_PERIOD`] steps per period; the error names the fastest.
+pub fn check_time_scales(p: &Params, stretch: f64, max_steps: u64) -> Result<(), EvalError> {
+    let scales = [
+        ("K1", p.k1, (p.k1.abs() / p.m).sqrt()),
+        ("K2", p.k2, (p.k2.abs() / p.m).sqrt()),
+        ("sigma0", p.sigma0, (p.sigma0 * p.n0 / p.m).abs().sqrt()),
+        ("Omega", p.omega, p.omega.abs()),
+    ];
+    let (name, value, omega) =
+        scales
+            .iter()
+            .copied()
+            .fold(("K2", p.k2, 0.0), |a, b| if !(b.2 <= a.2) { b } else { a });
+    let steps = stretch * omega / std::f64::consts::TAU * STEPS_PER_PERIOD;
+    if !(steps <= 2.0 * max_steps as f64) {
+        return Err(EvalError::TooFast {
+            name,
+            value,
+            m: p.m,
+            period: std::f64::consts::TAU / omega,
+            stretch,
+            steps,
+            budget: max_steps,
+        });
+    }
+    Ok(())
+}
+
+/// [`check_time_scales`] over the longest stretch of an evaluation with settings `s` (the
+/// sticking window's end; a Lyapunov transient or block of the flow estimators, which renew
+/// the step budget per stretch), after the settings' own checks.
 pub fn check_stiffness(p: &Params, s: &EvalSettings) -> Result<(), EvalError> {
-    let k = p.k1.abs().max(p.k2.abs());
-    let omega = (k / p.m).sqrt();
+    s.sticking.validate()?;
     let mut stretch = s.sticking.t_end;
     if let Some(l) = &s.lyapunov {
+        l.validate()?;
         if !matches!(l.method, lyapunov::Method::AxisJacobian { .. }) {
             stretch = stretch
                 .max(l.t_transient)
                 .max(l.t_average / l.blocks.max(1) as f64);
         }
     }
-    let steps = stretch * omega / std::f64::consts::TAU * STEPS_PER_PERIOD;
-    let budget = s.solver.max_steps as f64;
-    if steps > 2.0 * budget || !steps.is_finite() {
-        return Err(EvalError::TooStiff {
-            stiffness: k,
-            steps,
-            budget: s.solver.max_steps,
-        });
-    }
-    Ok(())
+    check_time_scales(p, stretch, s.solver.max_steps)
 }
 
 /// Why an evaluation failed.
@@ -141,16 +163,25 @@ pub enum EvalError {
     /// The Lyapunov estimate failed (or its settings are invalid).
     #[error(transparent)]
     Lyapunov(#[from] LyapunovError),
-    /// The spring is too stiff to integrate within the step budget ([`check_stiffness`]).
+    /// A time scale of the point is too short to integrate within the step budget
+    /// ([`check_time_scales`]).
     #[error(
-        "a stiffness of {stiffness:e} (the larger of K1, K2) makes the spring's period so \
-         short that the integration would need about {steps:.1e} steps, more than twice the \
-         budget of {budget}: refused before any work (lower K1/K2, or raise the step budget)"
+        "{name} = {value:e} (with M = {m:e}) makes the fastest period of the motion \
+         {period:.1e} s: resolving it over {stretch} s would take about {steps:.1e} integration \
+         steps, more than twice the step budget of {budget}; refused before any work"
     )]
-    TooStiff {
-        /// The larger of |K1|, |K2|.
-        stiffness: f64,
-        /// The estimated step count of the longest stretch.
+    TooFast {
+        /// The parameter behind the fastest time scale.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// The mass.
+        m: f64,
+        /// The period (s).
+        period: f64,
+        /// The stretch of integration (s).
+        stretch: f64,
+        /// The estimated step count.
         steps: f64,
         /// The step budget.
         budget: u64,

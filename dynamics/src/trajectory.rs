@@ -60,6 +60,18 @@ pub enum TraceError {
         /// Spacing.
         dt: f64,
     },
+    /// The end time exceeds the longest integration a command runs.
+    #[error("t_end = {t_end} s exceeds the longest integration of 1e5 s")]
+    TooLong {
+        /// End.
+        t_end: f64,
+    },
+    /// More samples than a trajectory file should hold.
+    #[error("{samples:.3e} samples exceed the limit of 1e7 (a larger spacing, or a shorter span)")]
+    TooMany {
+        /// The sample count asked for.
+        samples: f64,
+    },
     /// Stroboscopic sampling needs a forcing.
     #[error("stroboscopic samples need Omega > 0, got {omega}")]
     NoForcing {
@@ -71,12 +83,21 @@ pub enum TraceError {
     Eval(#[from] EvalError),
 }
 
+/// The most samples one trajectory writes (about 0.5 GB of CSV).
+pub const MAX_SAMPLES: f64 = 1e7;
+
 fn check_times(t0: f64, t1: f64, dt: f64) -> Result<(), TraceError> {
-    if t0 >= 0.0 && t0 <= t1 && t1.is_finite() && dt > 0.0 && dt.is_finite() {
-        Ok(())
-    } else {
-        Err(TraceError::Times { t0, t1, dt })
+    if !(t0 >= 0.0 && t0 <= t1 && t1.is_finite() && dt > 0.0 && dt.is_finite()) {
+        return Err(TraceError::Times { t0, t1, dt });
     }
+    if t1 > crate::sticking::MAX_HORIZON {
+        return Err(TraceError::TooLong { t_end: t1 });
+    }
+    let n = (t1 - t0) / dt;
+    if n > MAX_SAMPLES {
+        return Err(TraceError::TooMany { samples: n });
+    }
+    Ok(())
 }
 
 /// Samples the time response on an even grid `t_out_start + k·dt ≤ t_end`.

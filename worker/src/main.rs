@@ -1,7 +1,5 @@
 //! `worker`: thin binary over the `worker` library.
 
-use clap::Parser;
-
 fn main() {
     worker::cli::init_logging();
     // Before anything touches iceoryx2: termination requests kept as a set.
@@ -9,7 +7,7 @@ fn main() {
         eprintln!("error: {e}");
         std::process::exit(1);
     }
-    let cli = worker::cli::Cli::parse();
+    let cli: worker::cli::Cli = worker::cli::parse_args();
     if let Err(e) = worker::cli::run(cli) {
         eprintln!("error: {}", e.message());
         // Stopped by a signal: the shells' convention, 128 + its number.

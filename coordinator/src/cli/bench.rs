@@ -101,6 +101,15 @@ pub(super) fn bench_classify(a: BenchArgs) -> Result<(), CliError> {
     if a.seeds == 0 || a.every == 0 {
         return Err(usage(anyhow!("--seeds and --every must be at least 1")));
     }
+    if a.threads == Some(0) {
+        return Err(usage(anyhow!("--threads must be at least 1")));
+    }
+    if a.seeds > 10_000 {
+        return Err(usage(anyhow!(
+            "--seeds {} exceeds the limit of 10000",
+            a.seeds
+        )));
+    }
     if a.stop_at.iter().any(|t| !(*t > 0.0 && *t < 0.5)) {
         return Err(usage(anyhow!("--stop-at thresholds must lie in (0, 0.5)")));
     }

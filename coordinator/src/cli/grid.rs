@@ -42,7 +42,7 @@ pub struct GridArgs {
     adopt: bool,
     /// Evaluate only shard K of N of the points (ids i with i mod N = K − 1), e.g. one task
     /// of a job array; `coordinator merge` joins the N outputs into the full grid.
-    #[arg(long, value_name = "K/N")]
+    #[arg(long, value_name = "K/N", allow_hyphen_values = true)]
     shard: Option<String>,
     #[command(flatten)]
     params: ParamArgs,

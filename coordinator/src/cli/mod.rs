@@ -213,6 +213,17 @@ impl RunArgs {
                 bin.display()
             )));
         }
+        if spawn > 0 {
+            use std::os::unix::fs::PermissionsExt;
+            let executable = std::fs::metadata(&bin)
+                .is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0);
+            if !executable {
+                return Err(usage(anyhow!(
+                    "worker executable {} is not an executable file (use --worker-bin)",
+                    bin.display()
+                )));
+            }
+        }
         // A year at most: `Duration` holds far more, but a longer timeout is no timeout.
         const MAX_TASK_TIMEOUT: f64 = 365.0 * 86400.0;
         if !(self.task_timeout > 0.0 && self.task_timeout <= MAX_TASK_TIMEOUT) {
@@ -224,6 +235,13 @@ impl RunArgs {
         }
         if self.max_attempts == 0 {
             return Err(usage(anyhow!("--max-attempts must be at least 1")));
+        }
+        if self.worker_wait > worker::cli::MAX_WAIT_SECS {
+            return Err(usage(anyhow!(
+                "--worker-wait {} exceeds the limit of {} s (a year)",
+                self.worker_wait,
+                worker::cli::MAX_WAIT_SECS
+            )));
         }
         let mut cfg = DispatchConfig::new(spawn, bin);
         if let Some(endpoint) = &self.listen {
@@ -379,15 +397,22 @@ fn obtain_reference(
                     .map_err(run_err)
             }
         }
+        "" => Err(usage(anyhow!(
+            "--reference is empty: give auto, none or a grid CSV file"
+        ))),
         file => {
             let path = std::path::Path::new(file);
             let r = crate::reference::load(path, p).map_err(usage)?;
-            if !crate::grid::settings_path(&crate::lock::canonical(path)).exists() {
-                tracing::warn!(
-                    "{file}: no settings record beside it, so only its box was checked against \
-                     problem {}, not its fixed parameters and evaluation settings",
+            let canonical = crate::lock::canonical(path);
+            let provenance = canonical.with_extension("json");
+            if !crate::grid::settings_path(&canonical).exists() && !provenance.is_file() {
+                return Err(usage(anyhow!(
+                    "{file}: no settings record ({file}.settings.json) beside it, so its fixed \
+                     parameters and evaluation settings cannot be checked against problem {}; \
+                     use the grid output with its record, or a reference set of `coordinator \
+                     reference`",
                     p.name
-                );
+                )));
             }
             Ok(Some(r))
         }

@@ -19,9 +19,18 @@ pub(super) fn compare(
             "compare needs a sticking-time problem (like P0)"
         )));
     }
-    if sizes.is_empty() || sizes.iter().any(|&n| n < 2) {
-        return Err(usage(anyhow!("--sizes needs sample counts of at least 2")));
+    if sizes.is_empty()
+        || sizes
+            .iter()
+            .any(|&n| !(2..=crate::problem::MAX_BUDGET).contains(&n))
+    {
+        return Err(usage(anyhow!(
+            "--sizes needs sample counts in [2, {}]",
+            crate::problem::MAX_BUDGET
+        )));
     }
+    // Every argument checked before the first file is written.
+    run.dispatch_config()?;
     let cache = cache.unwrap_or_else(crate::reference::default_cache);
     let reference = obtain_reference(&p, "auto", p.reference_size, &cache, run)?
         .ok_or_else(|| run_err(anyhow!("no reference set")))?;
@@ -92,6 +101,22 @@ pub(super) fn reference(
     let mut p = load_problem(problem)?;
     apply_estimator_args(&mut p, estimator)?;
     let size = size.unwrap_or(p.reference_size);
+    const MAX_REFERENCE: usize = 1_000_000;
+    if !(2..=MAX_REFERENCE).contains(&size) {
+        return Err(usage(anyhow!(
+            "--size {size} must lie in [2, {MAX_REFERENCE}]"
+        )));
+    }
+    // The plan (its design) checked before the cache folder is made.
+    crate::reference::plan(&p, size).map_err(usage)?;
+    if let Some(dir) = &export {
+        if dir.exists() && !dir.is_dir() {
+            return Err(usage(anyhow!(
+                "--export {}: exists and is not a directory",
+                dir.display()
+            )));
+        }
+    }
     let cache = cache.unwrap_or_else(crate::reference::default_cache);
     let (cfg, wait) = run.dispatch_config()?;
     let ns = run.namespace()?;

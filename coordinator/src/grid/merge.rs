@@ -122,15 +122,8 @@ pub fn merge(shards: &[PathBuf], out: &Path) -> Result<MergeSummary, GridError> 
             out.display()
         )));
     }
-    // One writer of `out` at a time, as for any grid output.
-    let _lock = crate::lock::OutputLock::acquire_file(out, ".lock")?;
-    let out = &crate::lock::canonical(out);
-    if out.exists() || settings_path(out).exists() {
-        return Err(err(format!(
-            "{} exists: merge writes a new output",
-            out.display()
-        )));
-    }
+    // The shards are read (and every check below made) before the output is locked, so a
+    // refused merge leaves nothing behind, not even a lock file.
     let files: Vec<ShardFile> = shards
         .iter()
         .map(|p| read_shard(p))
@@ -247,6 +240,15 @@ pub fn merge(shards: &[PathBuf], out: &Path) -> Result<MergeSummary, GridError> 
         o.remove("plan");
     }
     let settings = serde_json::to_string_pretty(&record).map_err(|e| err(e.to_string()))? + "\n";
+    // One writer of `out` at a time, as for any grid output.
+    let _lock = crate::lock::OutputLock::acquire_file(out, ".lock")?;
+    let out = &crate::lock::canonical(out);
+    if out.exists() || settings_path(out).exists() {
+        return Err(err(format!(
+            "{} exists: merge writes a new output",
+            out.display()
+        )));
+    }
     // The rows first: a settings record alone would block every later merge.
     worker::cli::write_atomic(out, text.as_bytes())
         .map_err(|e| err(format!("{}: {e:#}", out.display())))?;

@@ -161,6 +161,12 @@ impl ResultsFile {
     /// has been checked: a refused run leaves nothing behind.
     pub fn open_with(path: &Path, plan: &GridPlan, how: Reopen) -> Result<Self, GridError> {
         let retry_failed = how.retry_failed;
+        if path.is_dir() {
+            return Err(GridError::Io {
+                path: path.to_path_buf(),
+                source: std::io::Error::other("is a directory, not a grid output file"),
+            });
+        }
         let mut lock = crate::lock::OutputLock::acquire_file(path, ".lock")?;
         let path = &crate::lock::canonical(path);
         let header = plan.header();

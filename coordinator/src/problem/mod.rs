@@ -206,6 +206,40 @@ impl Problem {
         if self.vary.is_empty() {
             return Err(setting("vary", "at least one parameter must vary"));
         }
+        // The name becomes a directory name (studies/NAME-…) and a file name (caches).
+        let name_ok = !self.name.is_empty()
+            && self.name.chars().count() <= 64
+            && !self.name.starts_with('.')
+            && !self
+                .name
+                .chars()
+                .any(|c| c == '/' || c == '\\' || c.is_control());
+        if !name_ok {
+            return Err(setting(
+                "name",
+                format!(
+                    "{:?} must be 1-64 characters without '/', '\\', control characters or a \
+                     leading '.' (it names the study folder)",
+                    self.name
+                ),
+            ));
+        }
+        // The settings first: the per-point checks below use them.
+        self.eval
+            .validate()
+            .map_err(|e| setting("evaluation", e.to_string()))?;
+        for (name, v) in [
+            ("rtol", self.eval.solver.rtol),
+            ("atol", self.eval.solver.atol),
+        ] {
+            // The oscillator's states are of order 0.1–1: a larger tolerance accepts any step.
+            if v > 1e-2 {
+                return Err(setting(
+                    "evaluation",
+                    format!("{name} = {v} must be at most 0.01 for the oscillator"),
+                ));
+            }
+        }
         let mut seen = std::collections::HashSet::new();
         for &(n, lo, hi) in &self.vary {
             if !seen.insert(n) {

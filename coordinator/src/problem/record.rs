@@ -241,7 +241,8 @@ pub fn problem_from_json(v: &Value) -> Result<Problem, String> {
     if let Some(e) = v.get("eval") {
         v["eval"] = upgrade_eval_json(e);
     }
-    let r: ProblemRecord = serde_json::from_value(v).map_err(|e| e.to_string())?;
+    let r: ProblemRecord = serde_path_to_error::deserialize(v)
+        .map_err(|e| format!("problem record, {}: {}", e.path(), e.inner()))?;
     r.into_problem()
 }
 

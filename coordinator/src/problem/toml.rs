@@ -111,8 +111,17 @@ pub fn from_toml(text: &str) -> Result<Problem, ProblemError> {
         }
     }
     if let Some(fixed) = &raw.fixed {
+        let mut given: Vec<(ParamName, &str)> = Vec::new();
         for (k, v) in fixed {
-            p.base.set(k.parse()?, *v);
+            let n: ParamName = k.parse()?;
+            if let Some((_, first)) = given.iter().find(|(m, _)| *m == n) {
+                return Err(setting(
+                    "fixed",
+                    format!("{n} is given twice (as '{first}' and '{k}'); give it once"),
+                ));
+            }
+            given.push((n, k));
+            p.base.set(n, *v);
         }
     }
     if let Some(vary) = &raw.vary {

@@ -1,6 +1,7 @@
 //! The journal as the study reads it back: results and failures by id and the proposed
 //! batches, and the record a worker's result is journaled as.
 
+use crate::problem::Qoi;
 use protocol::messages::{Outcome, TaskResult};
 use serde_json::{json, Value};
 use std::collections::HashMap;
@@ -14,42 +15,89 @@ pub(super) struct Journaled {
 }
 
 impl Journaled {
-    /// Reads the records after the start record.
-    pub(super) fn read(journal: &[Value]) -> Self {
+    /// Reads and checks the records after the start record of a study of `dim` varying
+    /// parameters learning `qoi`: every record of a known kind, proposals with fresh ids and
+    /// points of `dim` numbers, every result or failure for a proposed id at exactly the
+    /// proposed point, and a result's quantity a number. A journal edited or mixed from two
+    /// studies is refused with the line at fault, not replayed into other samples.
+    pub(super) fn read(journal: &[Value], dim: usize, qoi: Qoi) -> Result<Self, String> {
         let mut known = HashMap::new();
         let mut proposals = Vec::new();
-        for rec in journal {
+        let mut proposed: HashMap<u64, Vec<f64>> = HashMap::new();
+        for (k, rec) in journal.iter().enumerate() {
+            let line = k + 2;
             match rec["kind"].as_str() {
                 Some("result") | Some("failed") => {
-                    if let Some(id) = rec["id"].as_u64() {
-                        known.insert(id, rec.clone());
+                    let id = rec["id"]
+                        .as_u64()
+                        .ok_or_else(|| format!("line {line}: a result without an id"))?;
+                    let x = proposed.get(&id).ok_or_else(|| {
+                        format!("line {line}: a result for id {id}, which was never proposed")
+                    })?;
+                    let same = rec["x"].as_array().is_some_and(|a| {
+                        a.len() == x.len()
+                            && a.iter().zip(x).all(|(v, p)| {
+                                v.as_f64().is_some_and(|v| v.to_bits() == p.to_bits())
+                            })
+                    });
+                    if !same {
+                        return Err(format!(
+                            "line {line}: the point of id {id} differs from its proposal"
+                        ));
                     }
+                    if rec["kind"] == "result" {
+                        let field = match qoi {
+                            Qoi::Lle => "lle",
+                            Qoi::StickingTime => "sticking_time",
+                        };
+                        if !rec[field].is_number() {
+                            return Err(format!(
+                                "line {line}: the result of id {id} has {field} = {}, not a \
+                                 number",
+                                rec[field]
+                            ));
+                        }
+                    }
+                    known.insert(id, rec.clone());
                 }
-                Some("proposal") => proposals.push(parse_points(rec)),
-                _ => {}
+                Some("proposal") => {
+                    let points = parse_points(rec, dim)
+                        .ok_or_else(|| format!("line {line}: a malformed proposal"))?;
+                    for (id, x) in &points {
+                        if proposed.insert(*id, x.clone()).is_some() {
+                            return Err(format!("line {line}: id {id} is proposed twice"));
+                        }
+                    }
+                    proposals.push(points);
+                }
+                Some("end") => {}
+                Some("start") => return Err(format!("line {line}: a second start record")),
+                _ => {
+                    return Err(format!(
+                        "line {line}: a record of unknown kind {}",
+                        rec["kind"]
+                    ))
+                }
             }
         }
-        Self { known, proposals }
+        Ok(Self { known, proposals })
     }
 }
 
-fn parse_points(rec: &Value) -> Vec<(u64, Vec<f64>)> {
+fn parse_points(rec: &Value, dim: usize) -> Option<Vec<(u64, Vec<f64>)>> {
     rec["points"]
-        .as_array()
-        .map(|a| {
-            a.iter()
-                .filter_map(|p| {
-                    let id = p["id"].as_u64()?;
-                    let x = p["x"]
-                        .as_array()?
-                        .iter()
-                        .map(|v| v.as_f64())
-                        .collect::<Option<Vec<_>>>()?;
-                    Some((id, x))
-                })
-                .collect()
+        .as_array()?
+        .iter()
+        .map(|p| {
+            let id = p["id"].as_u64()?;
+            let x = p["x"]
+                .as_array()?
+                .iter()
+                .map(|v| v.as_f64())
+                .collect::<Option<Vec<_>>>()?;
+            (x.len() == dim).then_some((id, x))
         })
-        .unwrap_or_default()
+        .collect()
 }
 
 /// The journal record of a worker's result.

@@ -71,7 +71,13 @@ impl<'a> Runner<'a> {
 
     /// The main loop; `journal` holds the records of an interrupted run to replay.
     pub(super) fn main_loop(&mut self, journal: &[Value]) -> Result<(), StudyError> {
-        let journaled = replay::Journaled::read(journal);
+        let journaled =
+            replay::Journaled::read(journal, self.p.vary.len(), self.p.qoi).map_err(|detail| {
+                StudyError::Resume {
+                    path: self.run.dir.join("journal.jsonl"),
+                    detail,
+                }
+            })?;
         match self.p.mode {
             Mode::Sync => self.sync_loop(journaled),
             Mode::Async => self.async_loop(journaled),

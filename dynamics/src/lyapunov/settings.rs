@@ -129,6 +129,9 @@ pub enum OverrideError {
     NotForTangent,
 }
 
+/// The most blocks an estimate averages over (the block sums are kept in memory).
+pub const MAX_BLOCKS: usize = 100_000;
+
 /// Sequential stopping rule: after at least `min_blocks` blocks, stop as soon as
 /// `|λ1| > confidence × standard error`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -295,8 +298,8 @@ impl LyapunovSettings {
         if !(self.t_average > 0.0 && self.t_average.is_finite()) {
             return bad("t_average", "must be > 0 and finite");
         }
-        if self.blocks < 2 {
-            return bad("blocks", "must be at least 2");
+        if !(2..=MAX_BLOCKS).contains(&self.blocks) {
+            return bad("blocks", "must lie in [2, 100000]");
         }
         if let Method::AxisJacobian { step, .. } = self.method {
             // The map advances in whole steps: the transient and the blocks must be made of

@@ -52,6 +52,14 @@ const MAX_NODES: usize = RESULTS_PUBLISHERS + 4;
 /// Transport failures.
 #[derive(Debug, thiserror::Error)]
 pub enum TransportError {
+    /// The base directory of the namespaces (`--root`) cannot be used.
+    #[error("namespace root {path}: {detail}")]
+    Root {
+        /// The directory given.
+        path: std::path::PathBuf,
+        /// Why.
+        detail: String,
+    },
     /// Another worker process serves this index of the study already.
     #[error(
         "worker index {index} of study '{study}' is served by another worker process already: \

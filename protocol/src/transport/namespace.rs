@@ -125,11 +125,25 @@ impl Namespace {
             FileName::new(Self::prefix_of(study).as_bytes()),
             "namespace prefix"
         );
-        let mut root_str = root.to_string_lossy().into_owned();
+        let bad_root = |detail: String| TransportError::Root {
+            path: root_base.to_path_buf(),
+            detail,
+        };
+        let mut root_str = match root.to_str() {
+            Some(r) if r.is_ascii() => r.to_owned(),
+            _ => {
+                return Err(bad_root(
+                    "iceoryx2 takes ASCII paths only: choose another --root".into(),
+                ))
+            }
+        };
+        if root_base.exists() && !root_base.is_dir() {
+            return Err(bad_root("exists and is not a directory".into()));
+        }
         root_str.push('/');
-        config
-            .global
-            .set_root_path(&try_iox!(Path::new(root_str.as_bytes()), "root path"));
+        let root_path = Path::new(root_str.as_bytes())
+            .map_err(|e| bad_root(format!("not a path iceoryx2 accepts ({e:?})")))?;
+        config.global.set_root_path(&root_path);
         Ok(Self {
             study: study.to_owned(),
             root_base: root_base.to_path_buf(),

@@ -16,10 +16,10 @@ pub struct ScanArgs {
     #[arg(long, default_value = "Omega")]
     pub(super) param: String,
     /// First value.
-    #[arg(long, allow_negative_numbers = true, default_value_t = 0.2)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 0.2)]
     pub(super) from: f64,
     /// Last value.
-    #[arg(long, allow_negative_numbers = true, default_value_t = 1.0)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 1.0)]
     pub(super) to: f64,
     /// Number of values, evenly spaced including both ends.
     #[arg(long, default_value_t = 201)]
@@ -320,7 +320,7 @@ pub struct TraceArgs {
     #[arg(long, short)]
     pub(super) out: PathBuf,
     /// First output time (s).
-    #[arg(long, allow_negative_numbers = true, default_value_t = 0.0)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 0.0)]
     pub(super) from: f64,
     /// Last time (s).
     #[arg(long, allow_negative_numbers = true, default_value_t = 250.0)]

@@ -4,8 +4,24 @@
 use super::args::*;
 use super::*;
 
+/// The oscillator's states are of order 0.1–1: a tolerance above this lets the error
+/// control accept any step (the integration then diverges or says nothing).
+const MAX_TOLERANCE: f64 = 1e-2;
+
+fn check_tolerances(o: &SolverOptions) -> Result<(), CliError> {
+    for (flag, v) in [("--rtol", o.rtol), ("--atol", o.atol)] {
+        if !(v > 0.0 && v <= MAX_TOLERANCE) {
+            return Err(usage(anyhow::anyhow!(
+                "{flag} {v} must lie in (0, {MAX_TOLERANCE}] for the oscillator"
+            )));
+        }
+    }
+    Ok(())
+}
+
 pub(super) fn checked_solver(a: &SolverArgs) -> Result<SolverOptions, CliError> {
     let o = a.options(SolverOptions::default());
+    check_tolerances(&o)?;
     let s = EvalSettings {
         solver: o,
         ..EvalSettings::sticking_only()
@@ -28,6 +44,7 @@ pub fn eval_settings(
         sticking: sticking.settings(),
         ..Default::default()
     };
+    check_tolerances(&settings.solver)?;
     settings.validate().map_err(usage)?;
     Ok(settings)
 }
@@ -137,6 +154,23 @@ pub(super) fn trace(a: TraceArgs) -> Result<(), CliError> {
             omega: p.omega,
         }));
     }
+    // Everything checked before the first file is written.
+    let horizon = dynamics::sticking::MAX_HORIZON;
+    if !(a.from >= 0.0 && a.from <= a.t_end && a.t_end <= horizon && a.dt > 0.0) {
+        return Err(usage(anyhow::anyhow!(
+            "need 0 <= --from <= --t-end <= {horizon} s and --dt > 0, got --from {}, --t-end {}, \
+             --dt {}",
+            a.from,
+            a.t_end,
+            a.dt
+        )));
+    }
+    if let Some(strobe) = &a.strobe {
+        check_strobe(&[p], a.strobe_from, a.t_end)
+            .map_err(|e| usage(anyhow::anyhow!("--strobe-from {}: {e}", a.strobe_from)))?;
+        distinct_outputs(&[("-o", &a.out), ("--strobe", strobe)])?;
+    }
+    dynamics::eval::check_time_scales(&p, a.t_end, solver.max_steps).map_err(usage)?;
     let tr = trajectory::time_response(&p, &s).map_err(classify)?;
     write_samples(&a.out, &tr).map_err(run_err)?;
     if let Some(path) = &a.strobe {
@@ -152,6 +186,29 @@ pub(super) fn scan(a: ScanArgs) -> Result<(), CliError> {
         return Err(usage(anyhow::anyhow!(
             "scan range needs finite --from/--to and --points >= 2"
         )));
+    }
+    const MAX_POINTS: usize = 1_000_000;
+    if a.points > MAX_POINTS {
+        return Err(usage(anyhow::anyhow!(
+            "--points {} exceeds the limit of {MAX_POINTS}",
+            a.points
+        )));
+    }
+    if a.threads == Some(0) {
+        return Err(usage(anyhow::anyhow!("--threads must be at least 1")));
+    }
+    let swept_and_set = a.params.set.iter().any(|s| {
+        s.split_once('=')
+            .and_then(|(n, _)| n.trim().parse::<ParamName>().ok())
+            == Some(name)
+    });
+    if swept_and_set {
+        return Err(usage(anyhow::anyhow!(
+            "parameter {name} is both swept (--param) and set (--set); give it once"
+        )));
+    }
+    if let Some(b) = &a.bifurcation {
+        distinct_outputs(&[("-o", &a.out), ("--bifurcation", b)])?;
     }
     let base = a.params.params().map_err(usage)?;
     let values: Vec<f64> = (0..a.points)
@@ -173,9 +230,17 @@ pub(super) fn scan(a: ScanArgs) -> Result<(), CliError> {
         lyapunov,
         ..Default::default()
     };
+    check_tolerances(&settings.solver)?;
     settings.validate().map_err(usage)?;
+    for (p, v) in points.iter().zip(&values) {
+        dynamics::eval::check_stiffness(p, &settings)
+            .map_err(|e| usage(anyhow::anyhow!("{name} = {v}: {e}")))?;
+    }
     if a.bifurcation.is_some() {
-        check_strobe(&points, a.strobe_from, a.strobe_to).map_err(usage)?;
+        check_strobe(&points, a.strobe_from, a.strobe_to)
+            .map_err(|e| usage(anyhow::anyhow!("--strobe-from/--strobe-to: {e}")))?;
+        dynamics::eval::check_time_scales(&points[0], a.strobe_to, settings.solver.max_steps)
+            .map_err(usage)?;
     }
     let threads = a
         .threads
@@ -255,6 +320,39 @@ pub(super) fn check_strobe(
             t1: to,
             dt: 2.0 * std::f64::consts::PI / points[0].omega,
         });
+    }
+    if to > dynamics::sticking::MAX_HORIZON {
+        return Err(trajectory::TraceError::TooLong { t_end: to });
+    }
+    Ok(())
+}
+
+/// Refuses two outputs of one command that are the same file (the second would overwrite
+/// the first).
+pub(super) fn distinct_outputs(outs: &[(&str, &Path)]) -> Result<(), CliError> {
+    let ids: Vec<PathBuf> = outs
+        .iter()
+        .map(|(_, p)| {
+            let parent = p
+                .parent()
+                .filter(|d| !d.as_os_str().is_empty())
+                .unwrap_or(Path::new("."));
+            std::fs::canonicalize(parent)
+                .map(|d| d.join(p.file_name().unwrap_or_default()))
+                .unwrap_or_else(|_| p.to_path_buf())
+        })
+        .collect();
+    for i in 0..ids.len() {
+        for j in 0..i {
+            if ids[i] == ids[j] {
+                return Err(usage(anyhow::anyhow!(
+                    "{} and {} name the same file ({}): give each output its own path",
+                    outs[j].0,
+                    outs[i].0,
+                    outs[i].1.display()
+                )));
+            }
+        }
     }
     Ok(())
 }

@@ -84,6 +84,10 @@ pub struct ServeArgs {
     connect_timeout: u64,
 }
 
+/// The longest wait a command line accepts, in seconds (a year): longer is no limit, and
+/// `Instant` arithmetic overflows near `u64::MAX` seconds.
+pub const MAX_WAIT_SECS: u64 = 365 * 86400;
+
 /// A failure, classified for the exit code: bad input (2), an output held by another
 /// process (3) or a failed run (1).
 #[derive(Debug)]
@@ -148,6 +152,24 @@ pub fn init_logging() {
         .init();
 }
 
+/// Parses this process's command line as `C`, with every value-taking option accepting a
+/// value that starts with `-` and a digit: `--budget -1` is then refused by the option's own
+/// parser, naming the option, instead of "unexpected argument '-1'".
+pub fn parse_args<C: clap::Parser>() -> C {
+    fn negatives(cmd: clap::Command) -> clap::Command {
+        cmd.mut_args(|a| {
+            if a.get_action().takes_values() && !a.is_positional() {
+                a.allow_negative_numbers(true)
+            } else {
+                a
+            }
+        })
+        .mut_subcommands(negatives)
+    }
+    let matches = negatives(C::command()).get_matches();
+    C::from_arg_matches(&matches).unwrap_or_else(|e| e.exit())
+}
+
 /// A usage error (bad input: exit code 2).
 pub fn usage(e: impl Into<anyhow::Error>) -> CliError {
     CliError::Usage(e.into())
@@ -187,7 +209,19 @@ fn serve(a: ServeArgs) -> Result<(), CliError> {
         o.connect = Some(protocol::transport::RemoteOptions::new(endpoint, token).map_err(usage)?);
     }
     o.coordinator_pid = a.coordinator_pid;
-    o.heartbeat = std::time::Duration::from_millis(a.heartbeat_ms.max(10));
+    if !(10..=60_000).contains(&a.heartbeat_ms) {
+        return Err(usage(anyhow::anyhow!(
+            "--heartbeat-ms {} must lie in [10, 60000]",
+            a.heartbeat_ms
+        )));
+    }
+    if a.connect_timeout > MAX_WAIT_SECS {
+        return Err(usage(anyhow::anyhow!(
+            "--connect-timeout {} exceeds the limit of {MAX_WAIT_SECS} s (a year)",
+            a.connect_timeout
+        )));
+    }
+    o.heartbeat = std::time::Duration::from_millis(a.heartbeat_ms);
     o.connect_timeout = std::time::Duration::from_secs(a.connect_timeout);
     protocol::transport::Namespace::new(&o.study, &o.root).map_err(usage)?;
     use crate::serve::{ExitReason, ServeError};
