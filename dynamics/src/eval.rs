@@ -98,7 +98,7 @@ impl EvalSettings {
 /// Steps of the adaptive integrator per period of the fastest motion, measured on the
 /// oscillator at the default tolerances (K2 = 1e4 … 1e8: 2.7e5 … 2.5e7 accepted steps over
 /// 250 s, 60–65 per period of `√(K2/M)`).
-const STEPS_PER_PERIOD: f64 = 60.0;
+pub const STEPS_PER_PERIOD: f64 = 60.0;
 
 /// Refuses, before any integration, a point whose fastest time scale is so short that one
 /// stretch of `stretch` seconds of the adaptive integration would need more than twice the
