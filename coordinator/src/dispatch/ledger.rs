@@ -332,7 +332,7 @@ impl Ledger {
 
     /// Assigns queued tasks to ready workers with room; returns the messages to send.
     ///
-    /// While a spawned worker is still starting (at most [`WARMUP`] after it was expected), a
+    /// While a spawned worker is still starting (at most `WARMUP` (1 s) after it was expected), a
     /// ready worker holds one task at a time: a short queue is spread over the workers as
     /// they arrive instead of filling the buffer of the first one to say hello.
     pub fn assign(&mut self, now: Instant) -> Vec<(u32, Task)> {
