@@ -5,6 +5,8 @@
 # give the same samples (sync mode: same failures, same study), and a run without failures
 # the clean run's samples. Prints one line per run and a verdict per problem.
 # Usage: scripts/study-kill-loop.sh [RUNS] [PROBLEM ...]   (default: 5 P0 P2)
+#        EXTRA="--max-attempts 1 --budget 120" scripts/study-kill-loop.sh   (more arguments of
+#        every `coordinator run`: with one attempt each kill of a busy worker fails its point)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 runs=${1:-5}
@@ -16,7 +18,8 @@ dir=$(mktemp -d)
 trap 'rm -rf "$dir"' EXIT
 verdict=0
 for p in "${problems[@]}"; do
-  args=(run --problem "$p" --reference none --quiet --workers 2)
+  # shellcheck disable=SC2206
+  args=(run --problem "$p" --reference none --quiet --workers 2 ${EXTRA:-})
   "$bin/coordinator" "${args[@]}" -o "$dir/$p-clean" 2>"$dir/$p-clean.log"
   for r in $(seq 1 "$runs"); do
     out="$dir/$p-run$r"

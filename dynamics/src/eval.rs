@@ -351,6 +351,48 @@ mod tests {
         sticking_time(p, &s).unwrap().sticking_time
     }
 
+    /// Issue 23, item 8: K2 = 1e29 ran 50 M steps (30–135 s) before failing. The estimate of
+    /// `check_time_scales` is checked against the integrator itself at K2 = 1e4 (within
+    /// 25 %), and hopeless points are refused at once, naming the parameter behind the
+    /// fastest time scale.
+    #[test]
+    fn too_fast_time_scales_are_refused_before_any_work() {
+        let s = EvalSettings::sticking_only();
+        let p = point(0.75, 1e4);
+        let accepted = sticking_time(&p, &s).unwrap().stats.accepted as f64;
+        let estimate =
+            s.sticking.t_end * (1e4f64).sqrt() / std::f64::consts::TAU * STEPS_PER_PERIOD;
+        assert!(
+            (estimate / accepted - 1.0).abs() < 0.25,
+            "estimate {estimate:.3e} vs {accepted:.3e} accepted steps"
+        );
+        assert!(
+            check_stiffness(&point(0.75, 1e8), &s).is_ok(),
+            "integrable in budget"
+        );
+        let name = |e: EvalError| match e {
+            EvalError::TooFast { name, .. } => name,
+            e => panic!("{e}"),
+        };
+        assert_eq!(
+            name(check_stiffness(&point(0.75, 1e29), &s).unwrap_err()),
+            "K2"
+        );
+        assert_eq!(name(evaluate(&point(1e29, 0.0), &s).unwrap_err()), "K1");
+        let mut r = point(0.75, 0.3).to_raw();
+        r.set(ParamName::Omega, 1e300);
+        assert_eq!(
+            name(check_stiffness(&r.check().unwrap(), &s).unwrap_err()),
+            "Omega"
+        );
+        let mut r = point(0.75, 0.3).to_raw();
+        r.set(ParamName::Sigma0, 1e300);
+        assert_eq!(
+            name(sticking_time(&r.check().unwrap(), &s).unwrap_err()),
+            "sigma0"
+        );
+    }
+
     #[test]
     fn sticking_time_converges_with_tolerance() {
         // Acceptance of issue 2: at three P0 points, rtol 1e-8 and 1e-10 agree to 1e-3 s.

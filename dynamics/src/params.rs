@@ -531,6 +531,32 @@ mod tests {
         r.check().unwrap_err().to_string()
     }
 
+    /// Issue 23, items 7 and 8: `--set Omega=0.6 --set Ω=0.9` kept the last value; a
+    /// spring with K1 = 0 and K2 < 0 (repulsive everywhere) ran until its step budget.
+    #[test]
+    fn repeated_assignments_and_repulsive_springs_are_refused() {
+        let e = RawParams::from_assignments(&["Omega=0.6", "K1=1", "Ω=0.9"]).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                ParamError::Repeated {
+                    name: ParamName::Omega,
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        assert!(e.to_string().contains("'Omega=0.6' and 'Ω=0.9'"), "{e}");
+        let r = RawParams::from_assignments(&["Omega=0.6", "K1=1"]).unwrap();
+        assert_eq!(r.get(ParamName::Omega), Some(0.6));
+        let msg = err_of(&["K1=0", "K2=-0.1"]);
+        assert!(msg.contains("K2") && msg.contains("repulsive"), "{msg}");
+        // A double well (K1 > 0, K2 < 0) confines the mass: accepted.
+        let mut r = RawParams::default();
+        r.set(ParamName::K1, 1.0).set(ParamName::K2, -0.1);
+        assert!(r.check().is_ok());
+    }
+
     #[test]
     fn defaults_are_valid_and_round_trip() {
         let p = Params::default();

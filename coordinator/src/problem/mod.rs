@@ -430,6 +430,48 @@ mod tests {
         }
     }
 
+    /// Issue 23, item 7: nonsense that was accepted silently, each refused naming its cause.
+    #[test]
+    fn nonsense_problem_files_are_refused() {
+        let base = "qoi = \"lle\"\n[vary]\nK2 = [0.0, 0.4]\n";
+        for (text, cause) in [
+            (
+                "qoi = \"lle\"\n[vary]\nK1 = [0.5, 0.7, 1.0]\n",
+                "exactly two numbers",
+            ),
+            ("qoi = \"lle\"\n[vary]\nK1 = [0.5]\n", "exactly two numbers"),
+            (
+                &format!("{base}[evaluation]\nwindow = [150, 200, 250]\n"),
+                "exactly two numbers",
+            ),
+            (
+                &format!("{base}[fixed]\nOmega = 0.6\n\"Ω\" = 0.7\n"),
+                "given twice",
+            ),
+            (
+                &format!("{base}[study]\nbudget = 1000000000000\n"),
+                "exceeds the limit",
+            ),
+            (
+                "qoi = \"sticking_time\"\n[vary]\nK2 = [0.0, 0.4]\n[study]\nsampler = \"mivor\"\n",
+                "needs a regression sampler",
+            ),
+            (&format!("{base}[fixed]\nK2 = 1e29\n"), "K2"),
+            (
+                "qoi = \"lle\"\n[vary]\nK2 = [1e28, 1e29]\n",
+                "fastest period",
+            ),
+            (&format!("name = \"../up\"\n{base}"), "name"),
+            (&format!("{base}[evaluation]\natol = 1\n"), "atol"),
+        ] {
+            let e = match from_toml(text) {
+                Ok(p) => p.validate().map(|_| ()).unwrap_err().to_string(),
+                Err(e) => format!("{e:#}"),
+            };
+            assert!(e.contains(cause), "{text}: {e}");
+        }
+    }
+
     #[test]
     fn toml_problems_and_their_errors() {
         let p = from_toml(

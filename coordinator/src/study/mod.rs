@@ -411,6 +411,15 @@ mod tests {
         assert!(e.contains("analytic Jacobian"), "{e}");
     }
 
+    /// Issue 23, item 7: a journal with `"format": 2` resumed.
+    #[test]
+    fn journals_of_another_format_are_refused() {
+        assert!(check_journal_format(&json!({"kind": "start", "format": 1})).is_ok());
+        let e = check_journal_format(&json!({"kind": "start", "format": 2})).unwrap_err();
+        assert!(e.contains("journal format 2"), "{e}");
+        assert!(check_journal_format(&json!({"kind": "start"})).is_err());
+    }
+
     /// Every preset, and one with a non-default search, comes back from its journal record
     /// unchanged (resume depends on it).
     #[test]

@@ -121,3 +121,53 @@ pub fn result_record(r: &TaskResult, x: &[f64]) -> Value {
         }),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue 23, item 7 and the sweep: an edited journal resumed into other samples (an
+    /// edited point, a result for an id never proposed, a value that is not a number, a
+    /// second start record). Each is refused naming the line.
+    #[test]
+    fn edited_journals_are_refused() {
+        let proposal = json!({"kind": "proposal", "batch": 0,
+                              "points": [{"id": 0, "x": [0.5, 0.1]}, {"id": 1, "x": [0.7, 0.2]}]});
+        let result = |id: u64, x: Value, lle: Value| json!({"kind": "result", "id": id, "x": x, "lle": lle, "sticking_time": 1.0});
+        let ok = [proposal.clone(), result(0, json!([0.5, 0.1]), json!(-0.1))];
+        let j = Journaled::read(&ok, 2, Qoi::Lle).unwrap();
+        assert_eq!((j.known.len(), j.proposals.len()), (1, 1));
+        for (records, cause) in [
+            (
+                vec![proposal.clone(), result(0, json!([0.5, 0.2]), json!(-0.1))],
+                "differs from its proposal",
+            ),
+            (
+                vec![proposal.clone(), result(9, json!([0.5, 0.1]), json!(-0.1))],
+                "never proposed",
+            ),
+            (
+                vec![
+                    proposal.clone(),
+                    result(0, json!([0.5, 0.1]), json!("bogus")),
+                ],
+                "not a number",
+            ),
+            (
+                vec![proposal.clone(), json!({"kind": "start"})],
+                "second start record",
+            ),
+            (vec![proposal.clone(), proposal.clone()], "proposed twice"),
+            (
+                vec![json!({"kind": "proposal", "points": [{"id": 0, "x": [0.5]}]})],
+                "malformed proposal",
+            ),
+            (vec![json!({"kind": "oops"})], "unknown kind"),
+        ] {
+            let e = Journaled::read(&records, 2, Qoi::Lle)
+                .err()
+                .unwrap_or_default();
+            assert!(e.contains(cause), "{cause}: {e}");
+        }
+    }
+}
