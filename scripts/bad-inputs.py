@@ -1368,6 +1368,19 @@ def main() -> int:
             print(f"no executable {bin_dir / b}", file=sys.stderr)
             return 2
 
+    # The `*-no-zenoh` cases expect the refusal of a build without the feature `zenoh`; a
+    # build with it would listen or connect instead. A probe tells which build this is.
+    probe = subprocess.run(
+        [str(bin_dir / "worker"), "serve", "--study", "probe", "--connect", "tcp/127.0.0.1:1",
+         "--token", "t", "--connect-timeout", "0"],
+        capture_output=True, text=True, timeout=30, stdin=subprocess.DEVNULL,
+    )
+    if "feature" not in probe.stderr:
+        skipped = [c for c in cases if c.id.endswith("no-zenoh")]
+        cases = [c for c in cases if not c.id.endswith("no-zenoh")]
+        print(f"(a build with the feature zenoh: {len(skipped)} cases for a build without it "
+              f"skipped)")
+
     def stamp() -> list[float]:
         return [(bin_dir / b).stat().st_mtime for b in ("coordinator", "worker")]
 

@@ -51,8 +51,19 @@ pub struct OutputLock {
 /// the parent does not exist, which the open then reports). Locks and records beside an
 /// output are keyed by it, so that two names of one file share them.
 pub fn canonical(path: &Path) -> PathBuf {
+    canonical_within(path, 40)
+}
+
+fn canonical_within(path: &Path, links: usize) -> PathBuf {
     if let Ok(c) = std::fs::canonicalize(path) {
         return c;
+    }
+    // A dangling symbolic link: the identity is that of its (future) target.
+    if links > 0 {
+        if let Ok(target) = std::fs::read_link(path) {
+            let base = path.parent().unwrap_or(Path::new("."));
+            return canonical_within(&base.join(target), links - 1);
+        }
     }
     let parent = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,

@@ -2,7 +2,7 @@
 //! cached under a hash of everything that determines its values.
 
 use crate::dispatch::DispatchConfig;
-use crate::grid::{run_grid, Design, GridError, GridPlan, Progress};
+use crate::grid::{Design, GridError, GridPlan, Progress};
 use crate::problem::{fnv1a, Problem, Qoi};
 use protocol::transport::Namespace;
 use std::path::{Path, PathBuf};
@@ -255,7 +255,13 @@ pub fn compute(
         detail: e.to_string(),
     })?;
     let plan = plan(problem, size)?;
-    run_grid(&plan, &path, ns, cfg, worker_wait, progress)?;
+    // A cache file is named by the hash of its settings: one without its settings record
+    // (a cache from before the records) is adopted, its rows checked against the plan.
+    let adopt = crate::grid::Reopen {
+        adopt: true,
+        ..Default::default()
+    };
+    crate::grid::run_grid_with(&plan, &path, ns, cfg, worker_wait, progress, adopt)?;
     load(&path, problem)
 }
 
@@ -273,7 +279,12 @@ fn check_fits(
     invalid: &dyn Fn(String) -> ReferenceError,
 ) -> Result<(), ReferenceError> {
     for (j, &(name, lo, hi)) in problem.vary.iter().enumerate() {
-        if let Some((id, x, _)) = rows.iter().find(|r| !(lo..=hi).contains(&r.1[j])) {
+        // A regular grid's last level may overshoot the bound by an ulp or so.
+        let slack = 1e-12 * (hi - lo).abs().max(hi.abs());
+        if let Some((id, x, _)) = rows
+            .iter()
+            .find(|r| !(lo - slack..=hi + slack).contains(&r.1[j]))
+        {
             return Err(invalid(format!(
                 "point {id} has {name} = {}, outside the problem's box [{lo}, {hi}]: a \
                  reference of another box",

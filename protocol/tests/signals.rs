@@ -9,6 +9,15 @@ use signal_hook::consts::signal::{SIGCONT, SIGTERM};
 /// a read).
 #[test]
 fn a_termination_request_survives_later_signals_and_reads() {
+    // iceoryx2's own flag, which this replaces: a SIGCONT after the SIGTERM erases it.
+    use iceoryx2_bb_posix::signal::SignalHandler;
+    let _ = SignalHandler::last_signal();
+    signal_hook::low_level::raise(SIGTERM).unwrap();
+    signal_hook::low_level::raise(SIGCONT).unwrap();
+    assert!(
+        !SignalHandler::termination_requested(),
+        "iceoryx2 kept the SIGTERM"
+    );
     install().unwrap();
     install().unwrap();
     assert_eq!(termination_requested(), None);

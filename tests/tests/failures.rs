@@ -185,8 +185,8 @@ fn a_study_that_cannot_reach_its_budget_exits_non_zero() {
 }
 
 /// Issue 23, item 4 (the repro: SIGTERM, then SIGCONT, as `timeout` sends them, and the
-/// coordinator ran on): the study stops at the next safe point with the signal's status and
-/// message, its workers stop with it, and `resume` finishes it.
+/// coordinator ran on): the study stops at the next safe point with the signal's status
+/// (143) and message, its workers stop with it, and `resume` finishes it.
 #[test]
 fn a_sigterm_followed_by_sigcont_stops_the_study() {
     let s = Study::new("term");
@@ -212,6 +212,11 @@ fn a_sigterm_followed_by_sigcont_stops_the_study() {
         &journal, "result"
     ) >= 9));
     let kids = children_of(c.id());
+    // The end-to-end behaviour (status, message, workers, resume). Whether the old flag
+    // would have lost this SIGTERM depends on where the coordinator was when the SIGCONT
+    // came (the repro hit a long kriging fit); that the flag survives any later signal is
+    // shown deterministically in protocol/tests/signals.rs.
+    signal(c.id(), "STOP");
     signal(c.id(), "TERM");
     signal(c.id(), "CONT");
     let (status, err) = finish(c, Duration::from_secs(60));
@@ -229,5 +234,80 @@ fn a_sigterm_followed_by_sigcont_stops_the_study() {
         .unwrap();
     let (status, err) = finish(r, Duration::from_secs(300));
     assert!(status.success(), "exit {status}: {err}");
+    assert_eq!(samples(&dir).len(), 40);
+}
+
+/// Issue 23 review: the in-process commands (no safe points) keep the default action of a
+/// termination signal: a long `worker scan` ends at once on SIGTERM, not after its work.
+#[test]
+fn in_process_commands_end_at_once_on_sigterm() {
+    use std::os::unix::process::ExitStatusExt;
+    let s = Study::new("scan");
+    let c = Command::new(bin("worker"))
+        .args([
+            "scan", "--param", "K1", "--from", "0.5", "--to", "1.0", "--points", "40",
+        ])
+        .args([
+            "--threads",
+            "1",
+            "--lle-method",
+            "perturbation",
+            "--t-average",
+            "99000",
+            "-o",
+        ])
+        .arg(s.path("scan.csv"))
+        .background()
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    signal(c.id(), "TERM");
+    let (status, err) = finish(c, Duration::from_secs(10));
+    assert_eq!(status.signal(), Some(15), "{status}: {err}");
+    assert!(!s.path("scan.csv").exists());
+}
+
+/// Issue 23 review (Ctrl-Z, then `fg`): a coordinator stopped together with its workers for
+/// longer than the heartbeat timeout does not take their silence for deaths when it
+/// continues: no worker is given up on and no point fails, even with one attempt per point.
+#[test]
+fn a_study_stopped_and_continued_with_its_workers_loses_no_worker() {
+    let s = Study::new("tstp");
+    let toml = s.path("f1.toml");
+    std::fs::write(&toml, PROBLEM.replace("budget = 16", "budget = 40")).unwrap();
+    let dir = s.path("four");
+    let journal = dir.join("journal.jsonl");
+    let c = coordinator(
+        &s,
+        &[
+            "run",
+            "--reference",
+            "none",
+            "--max-attempts",
+            "1",
+            "--problem",
+            toml.to_str().unwrap(),
+            "-o",
+            dir.to_str().unwrap(),
+        ],
+    )
+    .spawn()
+    .unwrap();
+    assert!(wait_until(Duration::from_secs(120), || count(
+        &journal, "result"
+    ) >= 9));
+    let mut all = vec![c.id()];
+    all.extend(children_of(c.id()));
+    for &p in &all {
+        signal(p, "STOP");
+    }
+    std::thread::sleep(Duration::from_millis(2500));
+    for &p in &all {
+        signal(p, "CONT");
+    }
+    let (status, err) = finish(c, Duration::from_secs(300));
+    assert!(status.success(), "exit {status}: {err}");
+    assert!(!err.contains("silent or hung"), "{err}");
+    assert_eq!(count(&journal, "failed"), 0, "{err}");
     assert_eq!(samples(&dir).len(), 40);
 }

@@ -307,6 +307,25 @@ fn progress_for(quiet: bool, total: usize) -> Box<dyn Progress> {
 
 use worker::cli::{run_err, usage};
 
+impl Cli {
+    /// Whether this command defers termination signals to its safe points
+    /// ([`protocol::signals`]): the commands that drive workers over the bus (studies, grids,
+    /// references, the paper's and Table 3's runs), whose journals and rows make stopping at a
+    /// safe point lossless. The others (`design`, `merge`, `bench-classify`) keep the default
+    /// actions and end at once.
+    pub fn defers_signals(&self) -> bool {
+        match self.command {
+            Command::Run(_)
+            | Command::Resume { .. }
+            | Command::Grid(_)
+            | Command::Reference { .. }
+            | Command::Compare { .. }
+            | Command::Paper(_) => true,
+            Command::Design { .. } | Command::Merge(_) | Command::BenchClassify(_) => false,
+        }
+    }
+}
+
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
@@ -369,6 +388,34 @@ fn load_problem(name: &str) -> Result<crate::problem::Problem, CliError> {
     }
 }
 
+/// Refuses a compact reference export (`coordinator reference --export`) computed for
+/// another problem: its provenance record's problem must give `p`'s reference key (varying
+/// parameters and box, fixed parameters, evaluation settings) at the export's size.
+fn check_provenance(path: &std::path::Path, p: &crate::problem::Problem) -> anyhow::Result<()> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let v: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+    let size = v["size"]
+        .as_u64()
+        .ok_or_else(|| anyhow!("{}: no size in the provenance record", path.display()))?
+        as usize;
+    let theirs = crate::problem::problem_from_json(&v["problem"])
+        .map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    if theirs.reference_key(size) != p.reference_key(size) {
+        return Err(anyhow!(
+            "{}: this reference set was computed for problem {} with other parameters or \
+             evaluation settings than problem {} (reference keys {} and {})",
+            path.display(),
+            theirs.name,
+            p.name,
+            theirs.reference_key(size),
+            p.reference_key(size)
+        ));
+    }
+    Ok(())
+}
+
 fn obtain_reference(
     p: &crate::problem::Problem,
     choice: &str,
@@ -405,7 +452,12 @@ fn obtain_reference(
             let r = crate::reference::load(path, p).map_err(usage)?;
             let canonical = crate::lock::canonical(path);
             let provenance = canonical.with_extension("json");
-            if !crate::grid::settings_path(&canonical).exists() && !provenance.is_file() {
+            let has_record = crate::grid::settings_path(&canonical).exists();
+            if !has_record && provenance.is_file() {
+                // A compact export: its provenance names the problem it was computed for.
+                check_provenance(&provenance, p).map_err(usage)?;
+            }
+            if !has_record && !provenance.is_file() {
                 return Err(usage(anyhow!(
                     "{file}: no settings record ({file}.settings.json) beside it, so its fixed \
                      parameters and evaluation settings cannot be checked against problem {}; \

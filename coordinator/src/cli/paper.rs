@@ -472,6 +472,10 @@ fn repeat(
         if out.failed > 0 {
             tracing::warn!(dir = %dir.display(), failed = out.failed, "evaluations failed");
         }
+        // A study short of its budget is not a row of the paper's tables.
+        if let Some(why) = out.shortfall(pr.budget) {
+            return Err(run_err(anyhow::anyhow!("{}: {why}", dir.display())));
+        }
         scores.extend(score);
     }
     Ok(scores)

@@ -198,6 +198,8 @@ pub(super) fn run_study(a: RunStudyArgs) -> Result<(), CliError> {
 fn study_err(e: crate::study::StudyError) -> CliError {
     match e {
         crate::study::StudyError::Locked(_) => worker::cli::busy(e),
+        // A journal that cannot be resumed (edited, of another format or build): bad input.
+        crate::study::StudyError::Resume { .. } => usage(e),
         e => run_err(e),
     }
 }

@@ -330,6 +330,16 @@ impl Ledger {
         }
     }
 
+    /// Forgives `gap` of silence: the coordinator was not listening (stopped by SIGTSTP
+    /// with its workers, or busy fitting a model between polls), so heartbeats and task
+    /// clocks are moved forward by it instead of declaring every worker dead at once.
+    pub fn forgive(&mut self, gap: Duration, now: Instant) {
+        for s in self.slots.values_mut() {
+            s.last_seen = (s.last_seen + gap).min(now);
+            s.running_since = (s.running_since + gap).min(now);
+        }
+    }
+
     /// Assigns queued tasks to ready workers with room; returns the messages to send.
     ///
     /// While a spawned worker is still starting (at most `WARMUP` (1 s) after it was expected), a
@@ -471,6 +481,23 @@ mod tests {
         assert!(!l.result(result(&t, w), t0), "duplicate ignored");
         assert_eq!(l.take_done().len(), 1);
         assert_eq!(l.assign(t0).len(), 1, "room for one more");
+    }
+
+    /// Issue 23 review: after Ctrl-Z and `fg` (coordinator and workers stopped together)
+    /// every worker looked silent for the length of the stop; forgiven, none is dead.
+    #[test]
+    fn a_gap_the_coordinator_did_not_listen_through_is_forgiven() {
+        let (mut l, t0) = ledger();
+        l.submit(job(0));
+        assert_eq!(l.assign(t0).len(), 1);
+        let later = t0 + Duration::from_secs(5);
+        l.forgive(Duration::from_secs(5), later);
+        assert!(l.sweep(later).dead.is_empty());
+        assert_eq!(
+            l.sweep(later + Duration::from_secs(2)).dead.len(),
+            2,
+            "silence after it counts"
+        );
     }
 
     /// Issue 23, item 9: a 2-point grid went to the first worker to say hello while the

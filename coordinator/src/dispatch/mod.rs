@@ -197,7 +197,13 @@ impl Dispatcher {
                 return Err(DispatchError::Terminated);
             }
             self.receive();
-            if self.last_tick.elapsed() >= self.cfg.tick {
+            let since = self.last_tick.elapsed();
+            if since >= self.cfg.tick {
+                // Longer than a few ticks without a look: we were stopped (SIGTSTP) or busy
+                // between polls; the workers' silence in that time is not theirs.
+                if since > 4 * self.cfg.tick {
+                    self.ledger.forgive(since - self.cfg.tick, Instant::now());
+                }
                 self.last_tick = Instant::now();
                 self.housekeeping()?;
             }

@@ -44,7 +44,7 @@ fn read_shard(path: &Path) -> Result<ShardFile, GridError> {
             }
         )));
     }
-    let side = settings_path(path);
+    let side = settings_path(&crate::lock::canonical(path));
     let text = std::fs::read_to_string(&side).map_err(|e| {
         err(format!(
             "{}: {e} (a shard's settings record)",

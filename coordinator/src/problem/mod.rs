@@ -88,6 +88,9 @@ pub enum PaperFigures {
 /// The largest budget of a study (see [`Problem::validate`]).
 pub const MAX_BUDGET: usize = 10_000;
 
+/// The most parameters a study varies (its box's 2^d corners are checked).
+pub const MAX_DIMENSIONS: usize = 12;
+
 /// Everything a study needs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Problem {
@@ -254,17 +257,45 @@ impl Problem {
                     format!("{n}: bounds [{lo}, {hi}] must be finite with lower < upper"),
                 ));
             }
-            // Both corners must be valid model parameters.
+            // Both ends must be valid model parameters.
             for v in [lo, hi] {
                 let mut r = self.base.clone();
                 r.set(n, v);
-                let p = r.check()?;
-                // Monotone in |K1| and |K2|: the corners of each coordinate cover the box.
-                dynamics::eval::check_stiffness(&p, &self.eval)
-                    .map_err(|e| setting("vary", format!("{n} = {v}: {e}")))?;
+                r.check()?;
             }
         }
         self.base.check()?;
+        // Every corner of the box: the joint rules (K2 < 0 needs K1 > 0) and the time scales
+        // (√(K/M), √(σ0 N0/M), Ω) are extreme at corners, so a box whose corners pass has no
+        // point that a rule or the step budget would refuse in the middle of a study.
+        let d = self.vary.len();
+        if d > MAX_DIMENSIONS {
+            return Err(setting(
+                "vary",
+                format!("{d} parameters vary; at most {MAX_DIMENSIONS}"),
+            ));
+        }
+        for corner in 0..1usize << d {
+            let x: Vec<f64> = self
+                .vary
+                .iter()
+                .enumerate()
+                .map(|(j, &(_, lo, hi))| if corner >> j & 1 == 1 { hi } else { lo })
+                .collect();
+            let at = || {
+                self.vary
+                    .iter()
+                    .zip(&x)
+                    .map(|((n, _, _), v)| format!("{n} = {v}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
+            let p = self
+                .params_at(&x)
+                .map_err(|e| setting("vary", format!("the corner {}: {e}", at())))?;
+            dynamics::eval::check_stiffness(&p, &self.eval)
+                .map_err(|e| setting("vary", format!("the corner {}: {e}", at())))?;
+        }
         self.eval
             .validate()
             .map_err(|e| setting("evaluation", e.to_string()))?;

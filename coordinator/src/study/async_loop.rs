@@ -52,10 +52,15 @@ impl Runner<'_> {
             }
             let xs: HashMap<u64, Vec<f64>> = pending.clone().into_iter().collect();
             let done = self.dispatcher()?.poll(Duration::from_millis(250))?;
-            for c in done {
-                let rec = self.journal_completion(&c, &xs)?;
-                if let Some(x) = pending.remove(&c.id()) {
-                    self.observe_record(c.id(), &x, rec)?;
+            // Every completion journaled before any is observed: an observation that ends
+            // the run (too many failures) loses none of this poll's results.
+            let recs = done
+                .iter()
+                .map(|c| Ok((c.id(), self.journal_completion(c, &xs)?)))
+                .collect::<Result<Vec<_>, StudyError>>()?;
+            for (id, rec) in recs {
+                if let Some(x) = pending.remove(&id) {
+                    self.observe_record(id, &x, rec)?;
                 }
             }
             let live = self.dispatcher()?.live_workers();

@@ -50,7 +50,9 @@ impl Journaled {
                             Qoi::Lle => "lle",
                             Qoi::StickingTime => "sticking_time",
                         };
-                        if !rec[field].is_number() {
+                        // `null`: a non-finite value as JSON writes it, which the live
+                        // run observed as a failed evaluation, and so does the replay.
+                        if !(rec[field].is_number() || rec[field].is_null()) {
                             return Err(format!(
                                 "line {line}: the result of id {id} has {field} = {}, not a \
                                  number",

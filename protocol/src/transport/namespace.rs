@@ -130,10 +130,10 @@ impl Namespace {
             detail,
         };
         let mut root_str = match root.to_str() {
-            Some(r) if r.is_ascii() => r.to_owned(),
-            _ => {
+            Some(r) => r.to_owned(),
+            None => {
                 return Err(bad_root(
-                    "iceoryx2 takes ASCII paths only: choose another --root".into(),
+                    "not valid UTF-8, which iceoryx2's paths must be: choose another --root".into(),
                 ))
             }
         };
@@ -141,8 +141,12 @@ impl Namespace {
             return Err(bad_root("exists and is not a directory".into()));
         }
         root_str.push('/');
-        let root_path = Path::new(root_str.as_bytes())
-            .map_err(|e| bad_root(format!("not a path iceoryx2 accepts ({e:?})")))?;
+        let root_path = Path::new(root_str.as_bytes()).map_err(|e| {
+            bad_root(format!(
+                "not a path iceoryx2 accepts ({e:?}: at most a few hundred bytes, without \
+                     control characters or any of < > : \" | ? * \\)"
+            ))
+        })?;
         config.global.set_root_path(&root_path);
         Ok(Self {
             study: study.to_owned(),

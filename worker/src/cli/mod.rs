@@ -185,6 +185,15 @@ pub fn run_err(e: impl Into<anyhow::Error>) -> CliError {
     CliError::Run(e.into())
 }
 
+impl Cli {
+    /// Whether this command defers termination signals to its safe points
+    /// ([`protocol::signals`]): `serve`, whose loop checks them between messages. The in-process
+    /// commands (`eval`, `trace`, `scan`) keep the default actions and end at once.
+    pub fn defers_signals(&self) -> bool {
+        matches!(self.command, Command::Serve(_))
+    }
+}
+
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
@@ -251,9 +260,10 @@ fn serve(a: ServeArgs) -> Result<(), CliError> {
                     a.connect_timeout
                 )))
             }
-            // A local worker asked to stop mid-evaluation (its study ended, failed or was
-            // stopped) just goes; a remote one says why it cannot rejoin.
-            ExitReason::LeftBusy if a.connect.is_none() => {
+            // A spawned worker asked to stop mid-evaluation (its study ended, failed or was
+            // stopped; its coordinator reaps it) just goes; a worker started by hand, local
+            // or remote, says why, since it may have been given up on.
+            ExitReason::LeftBusy if a.coordinator_pid.is_some() => {
                 tracing::info!("asked to stop during an evaluation: abandoning it");
                 return Ok(());
             }
