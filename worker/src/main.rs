@@ -12,15 +12,11 @@ fn main() {
         }
     }
     let result = worker::cli::run(cli);
-    // A termination request is never lost: a command that finished its work after one
-    // arrived (past its last safe point) still exits as stopped, 128 + the signal.
+    // `serve` stops on SIGTERM as its normal way to stop (job scripts, systemd): exit 0 once
+    // it has stopped cleanly; a failure while stopping still exits 128 + the signal.
     let stopped = protocol::signals::termination_requested();
     match (result, stopped) {
-        (Ok(()), None) => {}
-        (Ok(()), Some(sig)) => {
-            eprintln!("stopped by {}", protocol::signals::name(sig));
-            std::process::exit(protocol::signals::exit_status(sig));
-        }
+        (Ok(()), _) => {}
         (Err(e), stopped) => {
             eprintln!("error: {}", e.message());
             std::process::exit(stopped.map_or(e.exit_code(), protocol::signals::exit_status));
