@@ -42,6 +42,17 @@ impl Background for Command {
     }
 }
 
+/// A `coordinator` command in `study` (its namespace and worker binary) with two spawned
+/// workers, quiet, in the background.
+pub fn coordinator(study: &Study, args: &[&str]) -> Command {
+    let mut c = Command::new(bin("coordinator"));
+    c.args(args)
+        .args(study.coordinator_args())
+        .args(["--quiet", "--workers", "2"])
+        .background();
+    c
+}
+
 /// Runs a binary with arguments and returns its output.
 pub fn run(name: &str, args: &[&str]) -> Output {
     Command::new(bin(name))

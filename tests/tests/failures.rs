@@ -5,7 +5,8 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 use stickslip_tests::{
-    bin, children_of, finish, kill_children_at_progress, signal, wait_until, Background, Study,
+    bin, children_of, coordinator, finish, kill_children_at_progress, signal, wait_until,
+    Background, Study,
 };
 
 /// A quick LLE problem: 16 samples, 8 of them the initial design.
@@ -28,13 +29,15 @@ t_average = 1500
 blocks = 6
 "#;
 
-fn coordinator(study: &Study, args: &[&str]) -> Command {
-    let mut c = Command::new(bin("coordinator"));
-    c.args(args)
-        .args(study.coordinator_args())
-        .args(["--quiet", "--workers", "2"])
-        .background();
-    c
+/// Starts `coordinator run` of `problem` (the text of a problem file) into `out` with no
+/// reference set and the `extra` arguments.
+fn run(s: &Study, problem: &str, out: &Path, extra: &[&str]) -> std::process::Child {
+    let toml = s.path("f1.toml");
+    std::fs::write(&toml, problem).unwrap();
+    let (toml, out) = (toml.to_str().unwrap(), out.to_str().unwrap());
+    let mut args = vec!["run", "--reference", "none", "--problem", toml, "-o", out];
+    args.extend(extra);
+    coordinator(s, &args).spawn().unwrap()
 }
 
 fn count(journal: &Path, kind: &str) -> usize {
@@ -72,26 +75,9 @@ fn samples(dir: &Path) -> Vec<String> {
 #[test]
 fn a_failed_point_of_the_initial_design_does_not_end_the_study() {
     let s = Study::new("fail");
-    let toml = s.path("f1.toml");
-    std::fs::write(&toml, PROBLEM).unwrap();
     let dir = s.path("one");
     let journal = dir.join("journal.jsonl");
-    let mut c = coordinator(
-        &s,
-        &[
-            "run",
-            "--reference",
-            "none",
-            "--problem",
-            toml.to_str().unwrap(),
-            "--max-attempts",
-            "1",
-            "-o",
-            dir.to_str().unwrap(),
-        ],
-    )
-    .spawn()
-    .unwrap();
+    let mut c = run(&s, PROBLEM, &dir, &["--max-attempts", "1"]);
     // Two kills inside the initial design (8 points), paced by progress.
     let kills = kill_children_at_progress(
         &mut c,
@@ -146,26 +132,14 @@ fn a_failed_point_of_the_initial_design_does_not_end_the_study() {
 #[test]
 fn a_study_that_cannot_reach_its_budget_exits_non_zero() {
     let s = Study::new("short");
-    let toml = s.path("f1.toml");
-    std::fs::write(&toml, PROBLEM.replace("\"mivor\"", "\"tplhd\"")).unwrap();
     let dir = s.path("two");
     let journal = dir.join("journal.jsonl");
-    let mut c = coordinator(
+    let mut c = run(
         &s,
-        &[
-            "run",
-            "--reference",
-            "none",
-            "--problem",
-            toml.to_str().unwrap(),
-            "--max-attempts",
-            "1",
-            "-o",
-            dir.to_str().unwrap(),
-        ],
-    )
-    .spawn()
-    .unwrap();
+        &PROBLEM.replace("\"mivor\"", "\"tplhd\""),
+        &dir,
+        &["--max-attempts", "1"],
+    );
     kill_children_at_progress(
         &mut c,
         &[1, 3],
@@ -190,24 +164,14 @@ fn a_study_that_cannot_reach_its_budget_exits_non_zero() {
 #[test]
 fn a_sigterm_followed_by_sigcont_stops_the_study() {
     let s = Study::new("term");
-    let toml = s.path("f1.toml");
-    std::fs::write(&toml, PROBLEM.replace("budget = 16", "budget = 40")).unwrap();
     let dir = s.path("three");
     let journal = dir.join("journal.jsonl");
-    let c = coordinator(
+    let c = run(
         &s,
-        &[
-            "run",
-            "--reference",
-            "none",
-            "--problem",
-            toml.to_str().unwrap(),
-            "-o",
-            dir.to_str().unwrap(),
-        ],
-    )
-    .spawn()
-    .unwrap();
+        &PROBLEM.replace("budget = 16", "budget = 40"),
+        &dir,
+        &[],
+    );
     assert!(wait_until(Duration::from_secs(120), || count(
         &journal, "result"
     ) >= 9));
@@ -273,26 +237,14 @@ fn in_process_commands_end_at_once_on_sigterm() {
 #[test]
 fn a_study_stopped_and_continued_with_its_workers_loses_no_worker() {
     let s = Study::new("tstp");
-    let toml = s.path("f1.toml");
-    std::fs::write(&toml, PROBLEM.replace("budget = 16", "budget = 40")).unwrap();
     let dir = s.path("four");
     let journal = dir.join("journal.jsonl");
-    let c = coordinator(
+    let c = run(
         &s,
-        &[
-            "run",
-            "--reference",
-            "none",
-            "--max-attempts",
-            "1",
-            "--problem",
-            toml.to_str().unwrap(),
-            "-o",
-            dir.to_str().unwrap(),
-        ],
-    )
-    .spawn()
-    .unwrap();
+        &PROBLEM.replace("budget = 16", "budget = 40"),
+        &dir,
+        &["--max-attempts", "1"],
+    );
     assert!(wait_until(Duration::from_secs(120), || count(
         &journal, "result"
     ) >= 9));

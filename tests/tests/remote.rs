@@ -267,6 +267,43 @@ fn workers_with_a_wrong_token_or_study_evaluate_nothing() {
     check_exactly_once_and_identical(&read_csv(&study.path("rt.csv")), 40);
 }
 
+/// Issue 24, item 3: about 100 idle TCP connections kept every worker out (zenoh's default
+/// of 100 links pending their handshake for 10 s each). With the limits the coordinator sets
+/// (1024 pending, 3 s), 200 idle connections opened before the worker do not delay it: its
+/// first row arrives within 3 s (with zenoh's defaults it waited for the first idle link to
+/// time out, about 10 s).
+#[test]
+fn idle_connections_do_not_keep_a_worker_out() {
+    let study = Study::new("ri");
+    let remote = Remote::loopback();
+    let out = study.path("ri.csv");
+    let coord = remote.grid(&study, "ri.csv", 20).spawn().unwrap();
+    let addr = remote.endpoint.trim_start_matches("tcp/").to_owned();
+    assert!(
+        wait_until(Duration::from_secs(60), || std::net::TcpStream::connect(
+            &addr
+        )
+        .is_ok()),
+        "the coordinator never listened"
+    );
+    let idle: Vec<std::net::TcpStream> = (0..200)
+        .map(|_| std::net::TcpStream::connect(&addr).expect("an idle connection"))
+        .collect();
+    let start = Instant::now();
+    let w = remote.worker(&study, &remote.token, &study.id, "w.log");
+    assert!(wait_until(Duration::from_secs(30), || progress(&out) >= 1));
+    let first_row = start.elapsed();
+    drop(idle);
+    let (status, err) = finish(coord, Duration::from_secs(120));
+    assert!(status.success(), "{err}");
+    workers_exit(&study, vec![w], &[], Duration::from_secs(10));
+    check_exactly_once_and_identical(&read_csv(&out), 20);
+    assert!(
+        first_row < Duration::from_secs(3),
+        "the worker's first row came after {first_row:?} behind 200 idle connections"
+    );
+}
+
 #[test]
 fn garbage_on_the_study_key_expressions_is_rejected_and_the_grid_completes() {
     let study = Study::new("rg");

@@ -5,7 +5,7 @@ use std::collections::HashMap;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-use stickslip_tests::{bin, kill_children_at_progress, signal, wait_until, Background, Study};
+use stickslip_tests::{bin, coordinator, kill_children_at_progress, signal, wait_until, Study};
 
 const PROBLEM: &str = r#"
 name = "T2"
@@ -25,15 +25,6 @@ seed = 3
 t_average = 1500
 blocks = 6
 "#;
-
-fn coordinator(study: &Study, args: &[&str]) -> Command {
-    let mut c = Command::new(bin("coordinator"));
-    c.args(args)
-        .args(study.coordinator_args())
-        .args(["--quiet", "--workers", "2"])
-        .background();
-    c
-}
 
 fn wait_ok(mut c: std::process::Child, limit: Duration) -> String {
     let end = Instant::now() + limit;

@@ -38,6 +38,13 @@ fn zerr(what: impl Into<String>) -> impl FnOnce(zenoh::Error) -> TransportError 
     }
 }
 
+/// Incoming links a listening coordinator lets wait for their handshake at once.
+const ACCEPT_PENDING: usize = 1024;
+
+/// How long an incoming link has to complete its handshake (ms): ample on any network a
+/// study runs over, short enough that idle connections free their places quickly.
+const ACCEPT_TIMEOUT_MS: u64 = 3000;
+
 /// A configuration with scouting off and only the given endpoints.
 fn config(
     mode: &str,
@@ -73,6 +80,16 @@ fn config(
     }
     if listen.is_some() {
         set("listen/exit_on_failure", "true".into())?;
+        // zenoh's defaults (100 links pending their handshake, 10 s each) let about 100 idle
+        // TCP connections keep every worker out: room for 1024, each given 3 s.
+        set(
+            "transport/unicast/accept_pending",
+            ACCEPT_PENDING.to_string(),
+        )?;
+        set(
+            "transport/unicast/accept_timeout",
+            ACCEPT_TIMEOUT_MS.to_string(),
+        )?;
     }
     Ok(c)
 }
