@@ -223,9 +223,10 @@ pub struct Evaluation {
 /// sticking time and, if requested, the Lyapunov estimate along the same reference
 /// trajectory.
 pub fn evaluate(p: &Params, s: &EvalSettings) -> Result<Evaluation, EvalError> {
+    // The settings' own checks and the time scales, once per evaluation.
     check_stiffness(p, s)?;
     let Some(ls) = &s.lyapunov else {
-        let r = sticking_time(p, s)?;
+        let r = measure_sticking(p, s)?;
         return Ok(Evaluation {
             sticking_time: r.sticking_time,
             lyapunov: None,
@@ -233,12 +234,11 @@ pub fn evaluate(p: &Params, s: &EvalSettings) -> Result<Evaluation, EvalError> {
             seconds: r.seconds,
         });
     };
-    s.sticking.validate()?;
     let start = Instant::now();
     if let lyapunov::Method::AxisJacobian { .. } = ls.method {
         // The paper's map estimator runs on its own fixed-step trajectory; the sticking time
         // keeps its adaptive, event-located measurement on a separate integration.
-        let sticking = sticking_time(p, s)?;
+        let sticking = measure_sticking(p, s)?;
         let est =
             lyapunov::estimate_exponents(Oscillator::new(*p), 0.0, &INITIAL_STATE, ls, &s.solver)?;
         if let lyapunov::Method::AxisJacobian { step, .. } = ls.method {
@@ -302,7 +302,11 @@ pub struct StickingOutcome {
 /// and returns the sticking time (the Lyapunov settings are ignored).
 pub fn sticking_time(p: &Params, s: &EvalSettings) -> Result<StickingOutcome, EvalError> {
     check_stiffness(p, s)?;
-    s.sticking.validate()?;
+    measure_sticking(p, s)
+}
+
+/// [`sticking_time`] once its checks have passed.
+fn measure_sticking(p: &Params, s: &EvalSettings) -> Result<StickingOutcome, EvalError> {
     let start = Instant::now();
     let osc = Oscillator::new(*p);
     let mut solver = Dopri5::new(osc, 0.0, &INITIAL_STATE, s.solver)?;

@@ -19,9 +19,7 @@ mod merge;
 mod results;
 
 pub use merge::{merge, MergeSummary};
-pub use results::{
-    format_row, lock_path, settings_differences, settings_path, Reopen, ResultsFile,
-};
+pub use results::{format_row, settings_differences, settings_path, Reopen, ResultsFile};
 
 /// Fixed columns after the parameter columns.
 const RESULT_COLUMNS: &str =

@@ -118,11 +118,6 @@ pub fn settings_path(out: &Path) -> PathBuf {
     beside(out, ".settings.json")
 }
 
-/// The lock file's path beside a grid output.
-pub fn lock_path(out: &Path) -> PathBuf {
-    beside(out, ".lock")
-}
-
 /// How an existing output is taken up again.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Reopen {

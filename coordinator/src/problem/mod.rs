@@ -296,9 +296,6 @@ impl Problem {
             dynamics::eval::check_stiffness(&p, &self.eval)
                 .map_err(|e| setting("vary", format!("the corner {}: {e}", at())))?;
         }
-        self.eval
-            .validate()
-            .map_err(|e| setting("evaluation", e.to_string()))?;
         if self.qoi == Qoi::Lle && self.eval.lyapunov.is_none() {
             return Err(setting(
                 "evaluation",

@@ -170,6 +170,38 @@ pub fn parse_args<C: clap::Parser>() -> C {
     C::from_arg_matches(&matches).unwrap_or_else(|e| e.exit())
 }
 
+/// The signal handling both binaries share: installed before anything touches iceoryx2
+/// when the command `defers` termination requests to its safe points (the other commands
+/// keep the default actions); exits 1 if they cannot be installed.
+pub fn install_signals(defers: bool) {
+    if defers {
+        if let Err(e) = protocol::signals::install() {
+            eprintln!("error: {e}");
+            std::process::exit(1);
+        }
+    }
+}
+
+/// Ends a binary after its command: the error's message and exit code, or, once a
+/// termination request arrived, 128 + the signal: a request is never lost, even by a
+/// command that finished its work after it (past its last safe point), unless
+/// `clean_stop_succeeds` (`worker serve`, whose normal way to stop is SIGTERM).
+pub fn exit_with(result: Result<(), CliError>, clean_stop_succeeds: bool) {
+    let stopped = protocol::signals::termination_requested();
+    match (result, stopped) {
+        (Ok(()), None) => {}
+        (Ok(()), Some(_)) if clean_stop_succeeds => {}
+        (Ok(()), Some(sig)) => {
+            eprintln!("stopped by {}", protocol::signals::name(sig));
+            std::process::exit(protocol::signals::exit_status(sig));
+        }
+        (Err(e), stopped) => {
+            eprintln!("error: {}", e.message());
+            std::process::exit(stopped.map_or(e.exit_code(), protocol::signals::exit_status));
+        }
+    }
+}
+
 /// A usage error (bad input: exit code 2).
 pub fn usage(e: impl Into<anyhow::Error>) -> CliError {
     CliError::Usage(e.into())
