@@ -2,6 +2,7 @@
 //! timeouts, duplicate and stale results — unit-tested without processes.
 
 use protocol::messages::{EvalSettings as WireSettings, Params as WireParams, Task, TaskResult};
+use protocol::transport::remote::REMOTE_BASE;
 use protocol::transport::TASK_BUFFER;
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::time::{Duration, Instant};
@@ -111,8 +112,13 @@ struct Entry {
 pub struct LedgerLimits {
     /// Tasks a worker holds at once (capped below the task buffer).
     pub max_in_flight: usize,
-    /// A worker silent this long is dead.
+    /// A worker on this host silent this long is dead.
     pub heartbeat_timeout: Duration,
+    /// A remote worker (index from [`REMOTE_BASE`]) silent this long is dead. Longer than the
+    /// local one: a network stalls for seconds without losing anything, and a remote host
+    /// that is really gone is noticed sooner by its link's lease (3 s), which closes its
+    /// session.
+    pub remote_heartbeat_timeout: Duration,
     /// A task running this long is abandoned and its worker presumed hung.
     pub task_timeout: Duration,
     /// Deaths plus timeouts after which a task is given up.
@@ -124,6 +130,7 @@ impl Default for LedgerLimits {
         Self {
             max_in_flight: 2,
             heartbeat_timeout: Duration::from_millis(1000),
+            remote_heartbeat_timeout: Duration::from_secs(10),
             task_timeout: Duration::from_secs(600),
             max_attempts: 3,
         }
@@ -314,7 +321,12 @@ impl Ledger {
             if s.state != SlotState::Ready {
                 continue;
             }
-            if now.duration_since(s.last_seen) > self.limits.heartbeat_timeout {
+            let silence = if w >= REMOTE_BASE {
+                self.limits.remote_heartbeat_timeout
+            } else {
+                self.limits.heartbeat_timeout
+            };
+            if now.duration_since(s.last_seen) > silence {
                 dead.push((w, false));
             } else if !s.held.is_empty()
                 && now.duration_since(s.running_since) > self.limits.task_timeout
@@ -614,5 +626,21 @@ mod tests {
         let t2 = t1 + Duration::from_millis(1500);
         assert_eq!(l.sweep(t2).dead, vec![idle]);
         assert_eq!(l.live(), 0);
+    }
+
+    /// Issue 24: a remote worker stalled for a few seconds (a network hiccup, a stopped
+    /// process) is not written off at the local 1 s, only after the remote timeout.
+    #[test]
+    fn remote_workers_are_given_the_longer_silence() {
+        let t0 = Instant::now();
+        let mut l = Ledger::new(LedgerLimits::default());
+        let (local, remote) = (0, REMOTE_BASE);
+        l.hello(local, 1, 1, t0);
+        l.hello(remote, 0, 1, t0);
+        let t1 = t0 + Duration::from_secs(3);
+        assert_eq!(l.sweep(t1).dead, vec![local]);
+        assert!(l.is_alive(remote));
+        let t2 = t0 + LedgerLimits::default().remote_heartbeat_timeout + Duration::from_millis(1);
+        assert_eq!(l.sweep(t2).dead, vec![remote]);
     }
 }

@@ -1,7 +1,7 @@
 //! The coordinator's bookkeeping of remote sessions, free of zenoh so that it is unit-tested:
 //! which payloads are accepted, which index each session gets, which sessions are lost.
 
-use super::envelope::{self, Context, Direction};
+use super::envelope::{self, Context, Direction, Window};
 use super::{is_session_id, REMOTE_BASE};
 use crate::codec;
 use crate::messages::Message;
@@ -24,6 +24,9 @@ pub(crate) struct Inbox {
     refused_logged: HashSet<String>,
     by_session: HashMap<String, u32>,
     by_index: HashMap<u32, String>,
+    /// Sequence numbers admitted per session (only after a tag verified: nobody without the
+    /// token can add an entry).
+    windows: HashMap<String, Window>,
     lost_sessions: HashSet<String>,
     lost: Vec<u32>,
     next: u32,
@@ -46,6 +49,7 @@ impl Inbox {
             refused_logged: HashSet::new(),
             by_session: HashMap::new(),
             by_index: HashMap::new(),
+            windows: HashMap::new(),
             lost_sessions: HashSet::new(),
             lost: Vec::new(),
             next: 0,
@@ -86,9 +90,20 @@ impl Inbox {
             coordinator: &self.coordinator,
             session,
         };
-        let Some(frame) = envelope::unseal(&self.token, &ctx, bytes) else {
+        let Some((seq, frame)) = envelope::unseal(&self.token, &ctx, bytes) else {
             return self.refuse(session, "wrong or missing token");
         };
+        let fresh = match self.windows.get_mut(session) {
+            Some(w) => w.admit(seq),
+            None => self
+                .windows
+                .entry(session.to_owned())
+                .or_default()
+                .admit(seq),
+        };
+        if !fresh {
+            return self.refuse(session, "a replayed or out-of-order frame");
+        }
         let mut msg = match codec::decode(frame) {
             Ok(m) => m,
             Err(e) => {
@@ -179,6 +194,13 @@ mod tests {
     const A: &str = "aaaa";
     const B: &str = "bbbb";
 
+    /// Numbers frames as a sender would: 1, 2, 3, ... whatever the session.
+    fn seq() -> u64 {
+        use std::sync::atomic::{AtomicU64, Ordering};
+        static N: AtomicU64 = AtomicU64::new(1);
+        N.fetch_add(1, Ordering::SeqCst)
+    }
+
     fn sealed(session: &str, token: &[u8], msg: &Message) -> Vec<u8> {
         sealed_for(COORD, session, token, msg)
     }
@@ -190,7 +212,7 @@ mod tests {
             coordinator,
             session,
         };
-        envelope::seal(token, &ctx, &codec::encode(msg).unwrap())
+        envelope::seal(token, &ctx, seq(), &codec::encode(msg).unwrap())
     }
 
     fn hello(claimed: u32) -> Message {
@@ -274,10 +296,46 @@ mod tests {
             coordinator: COORD,
             session: A,
         };
-        inbox.accept(A, &envelope::seal(TOKEN, &ctx, b"SSLP\x63\x00garbage"));
+        inbox.accept(A, &envelope::seal(TOKEN, &ctx, 1, b"SSLP\x63\x00garbage"));
         let (ok, err) = drained(&mut inbox);
         assert!(ok.is_empty());
         assert!(matches!(err.as_slice(), [FrameError::Decode(_)]), "{err:?}");
+    }
+
+    #[test]
+    fn replayed_and_reordered_frames_are_refused_before_decoding() {
+        let mut inbox = Inbox::new(STUDY, COORD, TOKEN);
+        let (h, b1, b2) = (
+            sealed(A, TOKEN, &hello(0)),
+            sealed(A, TOKEN, &beat(0)),
+            sealed(A, TOKEN, &beat(0)),
+        );
+        inbox.accept(A, &h);
+        inbox.accept(A, &b2);
+        inbox.accept(A, &h); // replayed
+        inbox.accept(A, &b2); // replayed
+        inbox.accept(A, &b1); // older than one admitted
+                              // Another session's numbers are its own.
+        inbox.accept(B, &sealed(B, TOKEN, &hello(0)));
+        let (ok, err) = drained(&mut inbox);
+        assert_eq!(ok.len(), 3, "{ok:?}");
+        assert!(
+            matches!(&err[..], [FrameError::Refused(s)] if s.starts_with("3 frame(s)")),
+            "{err:?}"
+        );
+        // A forged number does not advance the window: a wrong-token frame numbered high is
+        // refused for its token, and the session's next genuine frame still passes.
+        let ctx = Context {
+            direction: Direction::ToCoordinator,
+            study: STUDY,
+            coordinator: COORD,
+            session: A,
+        };
+        let beat_frame = codec::encode(&beat(0)).unwrap();
+        inbox.accept(A, &envelope::seal(b"wrong", &ctx, u64::MAX, &beat_frame));
+        inbox.accept(A, &sealed(A, TOKEN, &beat(0)));
+        let (ok, err) = drained(&mut inbox);
+        assert_eq!((ok.len(), err.len()), (1, 1), "{ok:?} {err:?}");
     }
 
     #[test]

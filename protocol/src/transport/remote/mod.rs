@@ -152,9 +152,9 @@ mod inbox;
 mod session;
 
 #[cfg(feature = "zenoh")]
-pub use session::Injector;
-#[cfg(feature = "zenoh")]
 pub(crate) use session::{Gateway, RemoteSender, RemoteWorker};
+#[cfg(feature = "zenoh")]
+pub use session::{InjectedToken, Injector};
 
 #[cfg(not(feature = "zenoh"))]
 pub(crate) use absent::{Gateway, RemoteSender, RemoteWorker};

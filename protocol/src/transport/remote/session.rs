@@ -1,14 +1,14 @@
 //! The zenoh sessions: the coordinator's [`Gateway`], the worker's [`RemoteWorker`] and its
 //! thread-shareable [`RemoteSender`], and a fault-injection [`Injector`].
 
-use super::envelope::{self, Context, Direction};
+use super::envelope::{self, Context, Direction, Sequence, Window};
 use super::inbox::{Inbox, MAX_PAYLOAD};
 use super::{is_session_id, last_chunk, Keys, RemoteOptions, TransportError};
 use crate::codec;
 use crate::messages::Message;
 use crate::transport::{FrameError, Namespace, Wake, MAX_FRAME};
 use std::collections::{HashMap, VecDeque};
-use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, Ordering};
 use std::sync::{mpsc, Arc, Mutex};
 use std::time::{Duration, Instant};
 use zenoh::handlers::{FifoChannel, FifoChannelHandler};
@@ -104,7 +104,9 @@ pub(crate) struct Gateway {
     zid: String,
     token: Arc<[u8]>,
     inbox: Arc<Mutex<Inbox>>,
-    publishers: HashMap<u32, (String, Publisher<'static>)>,
+    /// Per remote worker: its session id, our publisher to it and our frames' numbers (a
+    /// lost session's entry goes, and the session is never sent to again).
+    publishers: HashMap<u32, (String, Publisher<'static>, Sequence)>,
     _frames: Subscriber<()>,
     _workers: Subscriber<()>,
     alive: Option<LivelinessToken>,
@@ -208,11 +210,12 @@ impl Gateway {
                 .congestion_control(CongestionControl::Block)
                 .wait()
                 .map_err(zerr("publisher to a remote worker"))?;
-            self.publishers.insert(worker, (zid, p));
+            self.publishers
+                .insert(worker, (zid, p, Sequence::default()));
         }
-        let (zid, p) = self
+        let (zid, p, sequence) = self
             .publishers
-            .get(&worker)
+            .get_mut(&worker)
             .ok_or(TransportError::WorkerIndex { index: worker })?;
         let ctx = Context {
             direction: Direction::ToWorker,
@@ -220,7 +223,9 @@ impl Gateway {
             coordinator: &self.zid,
             session: zid,
         };
-        p.put(envelope::seal(&self.token, &ctx, frame))
+        // One thread sends (`&mut self`): numbers leave in order.
+        let seq = sequence.advance();
+        p.put(envelope::seal(&self.token, &ctx, seq, frame))
             .wait()
             .map_err(zerr("sending to a remote worker"))
     }
@@ -314,6 +319,9 @@ const GONE: u8 = 2;
 #[derive(Clone)]
 pub(crate) struct RemoteSender {
     publisher: Arc<Publisher<'static>>,
+    /// Our frames' numbers, locked across each put so that they leave in order whichever
+    /// thread sends.
+    sequence: Arc<Mutex<Sequence>>,
     token: Arc<[u8]>,
     study: Arc<str>,
     coordinator: Arc<str>,
@@ -334,8 +342,11 @@ impl RemoteSender {
     pub(crate) fn send(&self, msg: &Message) -> Result<(), TransportError> {
         let frame = codec::encode(msg)?;
         let ctx = self.context(Direction::ToCoordinator);
+        // A poisoned lock only means another thread panicked mid-send: the counter is fine.
+        let mut sequence = self.sequence.lock().unwrap_or_else(|p| p.into_inner());
+        let seq = sequence.advance();
         self.publisher
-            .put(envelope::seal(&self.token, &ctx, &frame))
+            .put(envelope::seal(&self.token, &ctx, seq, &frame))
             .wait()
             .map_err(zerr("sending to the coordinator"))
     }
@@ -348,6 +359,8 @@ pub(crate) struct RemoteWorker {
     sender: RemoteSender,
     frames: Subscriber<FifoChannelHandler<Sample>>,
     pending: Mutex<VecDeque<Sample>>,
+    /// The coordinator's frames admitted so far (replays refused).
+    window: Mutex<Window>,
     coordinator: Arc<AtomicU8>,
     _watch: Subscriber<()>,
     _alive: LivelinessToken,
@@ -413,19 +426,38 @@ impl RemoteWorker {
             .map_err(zerr("publisher to the coordinator"))?;
         let coordinator = Arc::new(AtomicU8::new(UNKNOWN));
         let (c, ours) = (coordinator.clone(), coordinator_zid.clone());
+        let foreign = AtomicU64::new(0);
+        // Only the token of our coordinator's session counts. It is the router we are
+        // connected to, so its token reaches us from it and nobody else: zenoh forwards one
+        // declaration per key expression to a subscriber, and withdraws it only when the last
+        // token on that key goes, which for ours is when its session closes or loses the
+        // link to us. Anyone else's token under `alive/coordinator/*` (a client with no
+        // token at all can declare one) is logged and ignored.
         let watch = session
             .liveliness()
             .declare_subscriber(keys.any_coordinator_alive())
             .history(true)
             .callback(move |s: Sample| {
                 let theirs = last_chunk(s.key_expr().as_str());
-                if s.kind() == SampleKind::Put && theirs == ours {
+                if theirs != ours {
+                    let foreign = foreign.fetch_add(1, Ordering::Relaxed) + 1;
+                    if foreign <= 4 || foreign.is_power_of_two() {
+                        tracing::warn!(
+                            session = theirs,
+                            ours = %ours,
+                            foreign,
+                            "ignoring a liveliness token under this study that is not our \
+                             coordinator's"
+                        );
+                    }
+                } else if s.kind() == SampleKind::Put {
                     let _ = c.compare_exchange(UNKNOWN, ALIVE, Ordering::SeqCst, Ordering::SeqCst);
-                } else if theirs == ours || s.kind() == SampleKind::Put {
-                    // Ours went, or zenoh reconnected this session to another coordinator
-                    // (a later phase on the same endpoint). Once gone, always gone: the
-                    // coordinator has written this session off (and our envelopes name the
-                    // old one); the worker comes back as a new session (`--rejoin`).
+                } else {
+                    // Ours went: the coordinator ended, or the link to it was lost (zenoh
+                    // may reconnect this session, even to a later phase on the same
+                    // endpoint). Once gone, always gone: the coordinator has written this
+                    // session off (and our envelopes name the old one); the worker comes
+                    // back as a new session.
                     c.store(GONE, Ordering::SeqCst);
                 }
             })
@@ -441,6 +473,7 @@ impl RemoteWorker {
             _session: session,
             sender: RemoteSender {
                 publisher: Arc::new(publisher),
+                sequence: Arc::new(Mutex::new(Sequence::default())),
                 token: token.clone(),
                 study: study.into(),
                 coordinator: coordinator_zid.as_str().into(),
@@ -448,6 +481,7 @@ impl RemoteWorker {
             },
             frames,
             pending: Mutex::new(VecDeque::new()),
+            window: Mutex::new(Window::default()),
             coordinator,
             _watch: watch,
             _alive: alive,
@@ -499,6 +533,7 @@ impl RemoteWorker {
             batch.push(s);
         }
         let ctx = self.sender.context(Direction::ToWorker);
+        let mut window = self.window.lock().unwrap_or_else(|p| p.into_inner());
         for s in batch {
             if s.payload().len() > MAX_PAYLOAD {
                 f(Err(FrameError::Refused("an oversized payload".into())));
@@ -506,7 +541,12 @@ impl RemoteWorker {
             }
             let bytes = s.payload().to_bytes();
             match envelope::unseal(&self.sender.token, &ctx, &bytes) {
-                Some(frame) => f(codec::decode(frame).map_err(FrameError::Decode)),
+                Some((seq, frame)) if window.admit(seq) => {
+                    f(codec::decode(frame).map_err(FrameError::Decode))
+                }
+                Some(_) => f(Err(FrameError::Refused(
+                    "a replayed or out-of-order frame".into(),
+                ))),
                 None => f(Err(FrameError::Refused(
                     "a frame with a wrong or missing token".into(),
                 ))),
@@ -566,4 +606,51 @@ impl Injector {
             .wait()
             .map_err(zerr("injecting"))
     }
+
+    /// Declares a coordinator's liveliness token for session id `zid` under the study, as
+    /// any client on the network can (no token needed); withdrawn when the handle drops.
+    pub fn declare_coordinator_alive(&self, zid: &str) -> Result<InjectedToken, TransportError> {
+        self.session
+            .liveliness()
+            .declare_token(self.keys.coordinator_alive(zid))
+            .wait()
+            .map(InjectedToken)
+            .map_err(zerr("declaring a liveliness token"))
+    }
+
+    /// Every payload put on the study's task and result keys during `span`, with its key
+    /// expression, in order of arrival (what anyone who can reach the port can record).
+    pub fn record(&self, span: Duration) -> Result<Vec<(String, Vec<u8>)>, TransportError> {
+        let seen = Arc::new(Mutex::new(Vec::new()));
+        let mut subs = Vec::new();
+        for key in [self.keys.to_worker("*"), self.keys.all_to_coordinator()] {
+            let seen = seen.clone();
+            subs.push(
+                self.session
+                    .declare_subscriber(key)
+                    .callback(move |s: Sample| {
+                        if let Ok(mut v) = seen.lock() {
+                            v.push((s.key_expr().to_string(), s.payload().to_bytes().to_vec()));
+                        }
+                    })
+                    .wait()
+                    .map_err(zerr("recording"))?,
+            );
+        }
+        std::thread::sleep(span);
+        drop(subs);
+        let v = seen.lock().map(|mut v| std::mem::take(&mut *v));
+        Ok(v.unwrap_or_default())
+    }
+
+    /// Puts recorded payloads again, each on its own key.
+    pub fn replay(&self, recorded: &[(String, Vec<u8>)]) -> Result<(), TransportError> {
+        for (key, payload) in recorded {
+            self.put(key.clone(), payload)?;
+        }
+        Ok(())
+    }
 }
+
+/// A liveliness token declared by an [`Injector`]; withdrawn on drop.
+pub struct InjectedToken(#[allow(dead_code)] LivelinessToken);
