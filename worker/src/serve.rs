@@ -8,7 +8,7 @@ use protocol::messages::{Capabilities, Heartbeat, Hello, Message, Task};
 use protocol::transport::{Namespace, RemoteOptions, ResultLink, TransportError, Wake, WorkerBus};
 use protocol::PROTOCOL_VERSION;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
 
@@ -58,8 +58,12 @@ pub enum ExitReason {
     Shutdown,
     /// SIGTERM or SIGINT.
     Terminated,
-    /// The coordinator died or went away.
+    /// The coordinator died or went away (for a remote worker: its link was lost, or the
+    /// coordinator ended without telling us).
     CoordinatorGone,
+    /// A remote coordinator went away without ever having answered us (no task, no
+    /// shutdown): our frames were refused, most likely for a wrong `--token`.
+    Unanswered,
     /// No coordinator appeared within the connect timeout.
     NeverConnected,
     /// The coordinator asked us to stop while an evaluation was still running (it gave up on
@@ -84,6 +88,9 @@ pub enum ServeError {
 struct Counters {
     in_flight: AtomicU32,
     completed: AtomicU64,
+    /// Set when the coordinator is gone: tasks still queued for the evaluation thread are
+    /// dropped unevaluated (their results would go nowhere).
+    abandon: AtomicBool,
 }
 
 /// Runs the worker until it has a reason to stop. A worker that was the namespace's last
@@ -132,12 +139,15 @@ fn serve_on(opts: &ServeOptions, bus: WorkerBus) -> Result<ExitReason, ServeErro
         // A remote coordinator is gone (a lost link, a killed coordinator) while we evaluate:
         // finish what we hold (its results go nowhere), then leave or rejoin with a clean
         // slate. A local worker exits, which ends its evaluation with it.
-        ExitReason::CoordinatorGone if busy && bus.namespace().is_none() => {
+        r @ (ExitReason::CoordinatorGone | ExitReason::Unanswered)
+            if busy && bus.namespace().is_none() =>
+        {
+            counters.abandon.store(true, Ordering::SeqCst);
             drop(tasks);
             tracing::info!("coordinator gone: finishing the evaluation in hand first");
             loop {
                 if evaluator.is_finished() {
-                    break ExitReason::CoordinatorGone;
+                    break r;
                 }
                 if bus.wait(Duration::from_millis(100))? == Wake::Terminate {
                     break ExitReason::Terminated;
@@ -177,6 +187,15 @@ fn serve_loop(
     tracing::info!(worker = %bus.label(), pid = std::process::id(), "worker ready");
 
     let started = Instant::now();
+    let remote = bus.namespace().is_none();
+    // Gone, for a remote worker that the coordinator never answered, says why.
+    let gone = |heard: bool| {
+        if remote && !heard {
+            ExitReason::Unanswered
+        } else {
+            ExitReason::CoordinatorGone
+        }
+    };
     let mut heard_from_coordinator = false;
     let mut seen_coordinator = false;
     let mut warned_unheard = false;
@@ -195,7 +214,10 @@ fn serve_loop(
                 // and then the process is about to exit anyway.
                 let _ = tasks.send(t);
             }
-            Ok(Message::Shutdown) => shutdown = true,
+            Ok(Message::Shutdown) => {
+                heard_from_coordinator = true;
+                shutdown = true
+            }
             Ok(other) => tracing::warn!(?other, "unexpected message on the task channel"),
             Err(e) => {
                 rejected += 1;
@@ -228,8 +250,8 @@ fn serve_loop(
                 }
             }
             if bus.coordinator_gone() {
-                // Seen and gone, however briefly: a remote coordinator never comes back.
-                return Ok(ExitReason::CoordinatorGone);
+                // Seen and gone, however briefly: this session of ours is written off.
+                return Ok(gone(heard_from_coordinator));
             }
             let alive = bus.coordinator_alive();
             if alive {
@@ -248,7 +270,7 @@ fn serve_loop(
                     );
                 }
             } else if seen_coordinator {
-                return Ok(ExitReason::CoordinatorGone);
+                return Ok(gone(heard_from_coordinator));
             } else if started.elapsed() > opts.connect_timeout {
                 return Ok(ExitReason::NeverConnected);
             }
@@ -279,6 +301,10 @@ fn spawn_evaluator(
                 }
             };
             for task in task_rx {
+                if counters.abandon.load(Ordering::SeqCst) {
+                    counters.in_flight.fetch_sub(1, Ordering::SeqCst);
+                    continue;
+                }
                 // A panic here would leave the task held forever: die instead, so that the
                 // coordinator sees the death and re-dispatches (or gives up after three).
                 let Ok(result) = std::panic::catch_unwind(|| run_task(&task, index)) else {

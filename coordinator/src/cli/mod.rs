@@ -185,6 +185,14 @@ pub struct RunArgs {
     /// Give up when no worker is alive for this many seconds.
     #[arg(long, default_value_t = 60)]
     worker_wait: u64,
+    /// With --listen: remote workers that lose their link reconnect within their own
+    /// --grace (default 30 s); wait at least this long for them, whatever --worker-wait.
+    #[arg(long, default_value_t = 30, value_name = "SECONDS")]
+    grace: u64,
+    /// With --listen: a remote worker silent this long is given up on (its tasks go to
+    /// others). A closed or silent link is noticed sooner, within its 3 s lease.
+    #[arg(long, default_value_t = 10.0, value_name = "SECONDS")]
+    remote_heartbeat_timeout: f64,
     /// No progress bar.
     #[arg(long, short)]
     quiet: bool,
@@ -236,11 +244,20 @@ impl RunArgs {
         if self.max_attempts == 0 {
             return Err(usage(anyhow!("--max-attempts must be at least 1")));
         }
-        if self.worker_wait > worker::cli::MAX_WAIT_SECS {
+        for (flag, v) in [("--worker-wait", self.worker_wait), ("--grace", self.grace)] {
+            if v > worker::cli::MAX_WAIT_SECS {
+                return Err(usage(anyhow!(
+                    "{flag} {v} exceeds the limit of {} s (a year)",
+                    worker::cli::MAX_WAIT_SECS
+                )));
+            }
+        }
+        // Below the local timeout it would write off remote workers for a stall that local
+        // ones survive; above an hour it no longer watches anything.
+        if !(1.0..=3600.0).contains(&self.remote_heartbeat_timeout) {
             return Err(usage(anyhow!(
-                "--worker-wait {} exceeds the limit of {} s (a year)",
-                self.worker_wait,
-                worker::cli::MAX_WAIT_SECS
+                "--remote-heartbeat-timeout must lie in [1, 3600] seconds; got {}",
+                self.remote_heartbeat_timeout
             )));
         }
         let mut cfg = DispatchConfig::new(spawn, bin);
@@ -262,9 +279,14 @@ impl RunArgs {
             task_timeout: Duration::from_secs_f64(self.task_timeout),
             max_attempts: self.max_attempts,
             max_in_flight: self.max_in_flight,
+            remote_heartbeat_timeout: Duration::from_secs_f64(self.remote_heartbeat_timeout),
             ..LedgerLimits::default()
         };
-        Ok((cfg, Duration::from_secs(self.worker_wait)))
+        let wait = match cfg.listen {
+            Some(_) => self.worker_wait.max(self.grace),
+            None => self.worker_wait,
+        };
+        Ok((cfg, Duration::from_secs(wait)))
     }
 
     fn namespace(&self) -> Result<protocol::transport::Namespace, CliError> {

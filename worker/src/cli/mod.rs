@@ -65,11 +65,17 @@ pub struct ServeArgs {
     /// it are refused on both sides.
     #[arg(long, env = "STICKSLIP_TOKEN", hide_env_values = true)]
     token: Option<String>,
-    /// With --connect: when a study ends (or its coordinator is lost), wait up to
-    /// --connect-timeout for the next coordinator on the same endpoint instead of exiting
-    /// (`run --repeat`, several commands in one job script); exits 0 when none comes.
+    /// With --connect: when a study ends, wait up to --connect-timeout for the next
+    /// coordinator on the same endpoint instead of exiting (`run --repeat`, several commands
+    /// in one job script); exits 0 when none comes.
     #[arg(long, requires = "connect")]
     rejoin: bool,
+    /// With --connect: after losing the coordinator without being told to stop (a network
+    /// cut, this host or the coordinator stalled past the 3 s link lease, a coordinator
+    /// killed and restarted), reconnect as a new session for up to this many seconds
+    /// (with --rejoin: at least --connect-timeout); 0 leaves at once.
+    #[arg(long, default_value_t = 30, value_name = "SECONDS")]
+    grace: u64,
     /// Base directory of the iceoryx2 namespaces [default: `$TMPDIR/stickslip-iox2`].
     #[arg(long)]
     root: Option<PathBuf>,
@@ -256,18 +262,32 @@ fn serve(a: ServeArgs) -> Result<(), CliError> {
             a.heartbeat_ms
         )));
     }
-    if a.connect_timeout > MAX_WAIT_SECS {
-        return Err(usage(anyhow::anyhow!(
-            "--connect-timeout {} exceeds the limit of {MAX_WAIT_SECS} s (a year)",
-            a.connect_timeout
-        )));
+    for (flag, v) in [
+        ("--connect-timeout", a.connect_timeout),
+        ("--grace", a.grace),
+    ] {
+        if v > MAX_WAIT_SECS {
+            return Err(usage(anyhow::anyhow!(
+                "{flag} {v} exceeds the limit of {MAX_WAIT_SECS} s (a year)"
+            )));
+        }
     }
     o.heartbeat = std::time::Duration::from_millis(a.heartbeat_ms);
     o.connect_timeout = std::time::Duration::from_secs(a.connect_timeout);
     protocol::transport::Namespace::new(&o.study, &o.root).map_err(usage)?;
     use crate::serve::{ExitReason, ServeError};
     use protocol::transport::TransportError;
-    let mut sessions = 0usize;
+    use std::time::Duration;
+    let remote = o.connect.is_some();
+    let grace = Duration::from_secs(if a.rejoin {
+        a.grace.max(a.connect_timeout)
+    } else {
+        a.grace
+    });
+    let first_timeout = o.connect_timeout;
+    // Sessions served; whether the last one ended in a loss (we are reconnecting within the
+    // grace) and whether any coordinator ever answered us.
+    let (mut sessions, mut after_loss, mut answered) = (0usize, false, false);
     loop {
         let reason = match crate::serve::serve(&o) {
             Ok(r) => r,
@@ -280,7 +300,24 @@ fn serve(a: ServeArgs) -> Result<(), CliError> {
             }
             Err(e) => return Err(run_err(e)),
         };
+        answered |= !matches!(reason, ExitReason::Unanswered | ExitReason::NeverConnected);
         match reason {
+            ExitReason::NeverConnected if after_loss && !answered => {
+                return Err(run_err(anyhow::anyhow!(
+                    "the coordinator of study '{}' never answered this worker and is gone \
+                     (not back within {} s): its frames were refused, most likely for a wrong \
+                     --token (the coordinator logs \"refused a frame\")",
+                    o.study,
+                    grace.as_secs()
+                )))
+            }
+            ExitReason::NeverConnected if after_loss => {
+                tracing::warn!(
+                    grace = grace.as_secs(),
+                    "the coordinator did not come back within the grace period: leaving"
+                );
+                return Ok(());
+            }
             ExitReason::NeverConnected if sessions > 0 => {
                 tracing::info!(sessions, "no further coordinator: leaving");
                 return Ok(());
@@ -289,7 +326,7 @@ fn serve(a: ServeArgs) -> Result<(), CliError> {
                 return Err(run_err(anyhow::anyhow!(
                     "no coordinator appeared in study '{}' within {} s",
                     o.study,
-                    a.connect_timeout
+                    first_timeout.as_secs()
                 )))
             }
             // A spawned worker asked to stop mid-evaluation (its study ended, failed or was
@@ -306,15 +343,40 @@ fn serve(a: ServeArgs) -> Result<(), CliError> {
                      task that took too long): exiting, since the evaluation cannot be stopped"
                 )))
             }
-            ExitReason::Shutdown | ExitReason::CoordinatorGone if a.rejoin => {
+            ExitReason::Shutdown if a.rejoin => {
                 sessions += 1;
+                after_loss = false;
+                o.connect_timeout = first_timeout;
                 tracing::info!(sessions, "study over: waiting for the next coordinator");
-                // Let the finished coordinator close its endpoint, so as not to join it on
-                // its way out.
-                std::thread::sleep(std::time::Duration::from_millis(500));
+            }
+            ExitReason::CoordinatorGone | ExitReason::Unanswered if remote && !grace.is_zero() => {
+                sessions += 1;
+                after_loss = true;
+                o.connect_timeout = grace;
+                if reason == ExitReason::Unanswered {
+                    tracing::warn!(
+                        "the coordinator went away without ever answering this worker: if it \
+                         had work, check --token and --study"
+                    );
+                }
+                tracing::warn!(
+                    grace = grace.as_secs(),
+                    "lost the coordinator (the link to it, or the coordinator itself): \
+                     reconnecting as a new session"
+                );
+            }
+            ExitReason::Unanswered => {
+                return Err(run_err(anyhow::anyhow!(
+                    "the coordinator of study '{}' went away without ever answering this \
+                     worker: its frames were refused, most likely for a wrong --token",
+                    o.study
+                )))
             }
             _ => return Ok(()),
         }
+        // Let a finishing coordinator close its endpoint, so as not to join it on its way
+        // out.
+        std::thread::sleep(Duration::from_millis(500));
     }
 }
 
