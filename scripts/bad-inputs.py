@@ -425,6 +425,9 @@ def worker_cases() -> None:
         ("connect-no-zenoh", ["--study", "bi-serve", "--connect", "tcp/127.0.0.1:1", "--token", "t"],
          ("zenoh", "feature")),
         ("rejoin-no-connect", ["--study", "bi-serve", "--index", "0", "--rejoin"], ("connect",)),
+        ("grace=u64max", ["--study", "bi-serve", "--index", "0", "--grace", U64_MAX], ("grace",)),
+        ("grace=-1", ["--study", "bi-serve", "--index", "0", "--grace", "-1"], ("grace",)),
+        ("grace=over-a-year", ["--study", "bi-serve", "--index", "0", "--grace", "31536001"], ("grace",)),
     ]:
         add(f"serve-{tag}", [*sv, *args, "--root", "iox"], cause=cause)
     add("serve-root-file", [*sv, "--study", "bi-serve", "--index", "0", "--root", "afile"], cause=("afile", "root"),
@@ -553,6 +556,13 @@ def grid_cases() -> None:
         ("worker-bin-missing", ["--worker-bin", "nope"], ("nope",)),
         ("listen-no-token", ["--listen", "tcp/127.0.0.1:7447"], ("token",)),
         ("listen-no-zenoh", ["--listen", "tcp/127.0.0.1:7447", "--token", "t"], ("zenoh", "feature")),
+        ("grace=u64max", ["--grace", U64_MAX], flag_cause("--grace")),
+        ("grace=over-a-year", ["--grace", "31536001"], ("--grace", "year")),
+        ("remote-heartbeat=0", ["--remote-heartbeat-timeout", "0"], ("--remote-heartbeat-timeout",)),
+        ("remote-heartbeat=0.5", ["--remote-heartbeat-timeout", "0.5"], ("--remote-heartbeat-timeout",)),
+        ("remote-heartbeat=nan", ["--remote-heartbeat-timeout", "nan"], ("--remote-heartbeat-timeout",)),
+        ("remote-heartbeat=inf", ["--remote-heartbeat-timeout", "inf"], ("--remote-heartbeat-timeout",)),
+        ("remote-heartbeat=-1", ["--remote-heartbeat-timeout", "-1"], flag_cause("--remote-heartbeat-timeout")),
         ("unknown-flag", ["--bogus"], ("bogus",)),
         ("positional", ["extra"], ("extra", "unexpected")),
     ]:

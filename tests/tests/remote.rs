@@ -197,37 +197,65 @@ fn remote_workers_killed_mid_grid_lose_and_duplicate_nothing() {
     check_exactly_once_and_identical(&read_csv(&out), 200);
 }
 
+/// A killed coordinator: its remote workers notice through the connection and, by default,
+/// wait for it to come back (their `--grace`, 30 s); a rerun on the same endpoint is
+/// finished by the same workers, as new sessions. A worker with a short grace leaves by
+/// itself, promptly.
 #[test]
 fn killed_coordinator_loses_its_remote_workers_and_a_rerun_finishes() {
     let study = Study::new("rc");
     let remote = Remote::loopback();
     let out = study.path("rc.csv");
     let coord = remote.grid(&study, "rc.csv", 200).spawn().unwrap();
-    let logs: Vec<String> = (0..3).map(|i| format!("a{i}.log")).collect();
-    let workers: Vec<Child> = logs
+    let logs: Vec<String> = (0..2).map(|i| format!("a{i}.log")).collect();
+    let mut workers: Vec<Child> = logs
         .iter()
         .map(|l| remote.worker(&study, &remote.token, &study.id, l))
         .collect();
+    let brief = remote.worker_with(
+        &[],
+        &["--grace", "1"],
+        &study,
+        &remote.token,
+        &study.id,
+        "brief.log",
+    );
     assert!(wait_until(Duration::from_secs(120), || progress(&out) > 30));
     signal(coord.id(), "KILL");
     let _ = finish(coord, Duration::from_secs(5));
-    // The connection's loss tells them: they leave by themselves, promptly.
-    let text = workers_exit(&study, workers, &logs, Duration::from_secs(10));
-    assert_eq!(text.matches("reason=CoordinatorGone").count(), 3, "{text}");
+    let text = workers_exit(
+        &study,
+        vec![brief],
+        &["brief.log".into()],
+        Duration::from_secs(15),
+    );
+    assert!(text.contains("lost the coordinator"), "{text}");
+    assert!(
+        text.contains("did not come back within the grace period"),
+        "{text}"
+    );
+    for w in workers.iter_mut() {
+        assert!(
+            w.try_wait().unwrap().is_none(),
+            "a worker left within its grace"
+        );
+    }
     let first: HashSet<String> = read_csv(&out)
         .into_iter()
         .map(|r| r["id"].clone())
         .collect();
 
     let rerun = remote.grid(&study, "rc.csv", 200).spawn().unwrap();
-    let logs: Vec<String> = (0..3).map(|i| format!("b{i}.log")).collect();
-    let workers: Vec<Child> = logs
-        .iter()
-        .map(|l| remote.worker(&study, &remote.token, &study.id, l))
-        .collect();
     let (status, err) = finish(rerun, Duration::from_secs(300));
     assert!(status.success(), "{err}");
-    workers_exit(&study, workers, &logs, Duration::from_secs(10));
+    let text = workers_exit(&study, workers, &logs, Duration::from_secs(10));
+    assert_eq!(
+        text.matches("reconnecting as a new session").count(),
+        2,
+        "{text}"
+    );
+    assert_eq!(text.matches("reason=Shutdown").count(), 2, "{text}");
+    assert_eq!(err.matches("remote worker joined").count(), 2, "{err}");
     assert!(
         err.contains(&format!("{} already done", first.len())),
         "rerun did not skip the {} finished points: {err}",
@@ -243,7 +271,14 @@ fn workers_with_a_wrong_token_or_study_evaluate_nothing() {
     let study = Study::new("rt");
     let remote = Remote::loopback();
     let coord = remote.grid(&study, "rt.csv", 40).spawn().unwrap();
-    let bad = remote.worker(&study, "not-the-token", &study.id, "bad.log");
+    let bad = remote.worker_with(
+        &[],
+        &["--grace", "2"],
+        &study,
+        "not-the-token",
+        &study.id,
+        "bad.log",
+    );
     let other = remote.worker(&study, &remote.token, "another-study", "other.log");
     // The intruders are there first; then the real worker.
     std::thread::sleep(Duration::from_millis(500));
@@ -258,26 +293,38 @@ fn workers_with_a_wrong_token_or_study_evaluate_nothing() {
     workers_exit(&study, vec![good], &[], Duration::from_secs(10));
     let good_log = std::fs::read_to_string(study.path("good.log")).unwrap();
     assert!(good_log.contains("completed=40"), "{good_log}");
-    // The intruders leave when the coordinator is gone, having evaluated nothing.
+    // The intruders leave when the coordinator is gone, having evaluated nothing, and
+    // fail: the wrong token says what it was never told.
     for (w, log) in [(bad, "bad.log"), (other, "other.log")] {
         let (s, _) = finish(w, Duration::from_secs(40));
         let text = std::fs::read_to_string(study.path(log)).unwrap();
         assert!(text.contains("completed=0"), "{log}: {text} ({s})");
+        assert_eq!(s.code(), Some(1), "{log}: {text}");
     }
+    let bad_log = std::fs::read_to_string(study.path("bad.log")).unwrap();
+    assert!(bad_log.contains("check --token"), "{bad_log}");
+    assert!(bad_log.contains("never answered this worker"), "{bad_log}");
     check_exactly_once_and_identical(&read_csv(&study.path("rt.csv")), 40);
 }
 
 /// Issue 24, item 3: about 100 idle TCP connections kept every worker out (zenoh's default
 /// of 100 links pending their handshake for 10 s each). With the limits the coordinator sets
-/// (1024 pending, 3 s), 200 idle connections opened before the worker do not delay it: its
-/// first row arrives within 3 s (with zenoh's defaults it waited for the first idle link to
-/// time out, about 10 s).
+/// (1024 pending, 3 s), 200 idle connections opened before the worker do not delay it: it
+/// joins within 2 s (with zenoh's defaults it waited for the first idle link to time out,
+/// about 10 s).
 #[test]
 fn idle_connections_do_not_keep_a_worker_out() {
     let study = Study::new("ri");
     let remote = Remote::loopback();
     let out = study.path("ri.csv");
-    let coord = remote.grid(&study, "ri.csv", 20).spawn().unwrap();
+    // The coordinator's log goes to a file, read while it runs: it says when the worker
+    // joined (its first valid hello).
+    let coord_log = study.path("coordinator.log");
+    let coord = remote
+        .grid(&study, "ri.csv", 20)
+        .stderr(std::fs::File::create(&coord_log).unwrap())
+        .spawn()
+        .unwrap();
     let addr = remote.endpoint.trim_start_matches("tcp/").to_owned();
     assert!(
         wait_until(Duration::from_secs(60), || std::net::TcpStream::connect(
@@ -291,17 +338,125 @@ fn idle_connections_do_not_keep_a_worker_out() {
         .collect();
     let start = Instant::now();
     let w = remote.worker(&study, &remote.token, &study.id, "w.log");
-    assert!(wait_until(Duration::from_secs(30), || progress(&out) >= 1));
-    let first_row = start.elapsed();
+    assert!(wait_until(Duration::from_secs(30), || {
+        std::fs::read_to_string(&coord_log).is_ok_and(|t| t.contains("remote worker joined"))
+    }));
+    let joined = start.elapsed();
     drop(idle);
-    let (status, err) = finish(coord, Duration::from_secs(120));
+    let (status, _) = finish(coord, Duration::from_secs(120));
+    let err = std::fs::read_to_string(&coord_log).unwrap();
     assert!(status.success(), "{err}");
     workers_exit(&study, vec![w], &[], Duration::from_secs(10));
     check_exactly_once_and_identical(&read_csv(&out), 20);
+    eprintln!("joined behind 200 idle connections after {joined:?}");
     assert!(
-        first_row < Duration::from_secs(3),
-        "the worker's first row came after {first_row:?} behind 200 idle connections"
+        joined < Duration::from_secs(2),
+        "the worker joined after {joined:?} behind 200 idle connections"
     );
+}
+
+#[test]
+fn a_foreign_coordinator_token_has_no_effect_on_a_running_grid() {
+    let study = Study::new("rf");
+    let remote = Remote::loopback();
+    let out = study.path("rf.csv");
+    let coord = remote.grid(&study, "rf.csv", 60).spawn().unwrap();
+    let logs: Vec<String> = (0..2).map(|i| format!("w{i}.log")).collect();
+    let workers: Vec<Child> = logs
+        .iter()
+        .map(|l| remote.worker(&study, &remote.token, &study.id, l))
+        .collect();
+    assert!(wait_until(Duration::from_secs(60), || progress(&out) > 3));
+    let inj = protocol::transport::remote::Injector::connect(&remote.endpoint, &study.id).unwrap();
+    let foreign = inj
+        .declare_coordinator_alive("0123456789abcdef0123456789abcdef")
+        .unwrap();
+    let twin = inj.declare_coordinator_alive(inj.coordinator()).unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    drop(twin);
+    let (status, err) = finish(coord, Duration::from_secs(300));
+    drop(foreign);
+    assert!(status.success(), "{err}");
+    let text = workers_exit(&study, workers, &logs, Duration::from_secs(10));
+    assert_eq!(err.matches("remote worker joined").count(), 2, "{err}");
+    assert_eq!(text.matches("reason=Shutdown").count(), 2, "{text}");
+    assert!(!text.contains("lost the coordinator"), "{text}");
+    assert_eq!(
+        text.matches("not our coordinator's").count(),
+        2,
+        "each worker logs the foreign token: {text}"
+    );
+    check_exactly_once_and_identical(&read_csv(&out), 60);
+}
+
+/// Issue 24, item 2: a remote worker stopped for 3 s (SIGSTOP, as a host stalls) with the
+/// default flags: the grid completes, every point once and identical, and the worker is
+/// not sent away for its silence (the remote heartbeat timeout is 10 s; if the link's 3 s
+/// lease closed its session, it comes back as a new one).
+#[test]
+fn a_worker_stopped_for_three_seconds_loses_nothing() {
+    let study = Study::new("rp");
+    let remote = Remote::loopback();
+    let out = study.path("rp.csv");
+    let coord = remote.grid(&study, "rp.csv", 300).spawn().unwrap();
+    let logs: Vec<String> = (0..2).map(|i| format!("w{i}.log")).collect();
+    let workers: Vec<Child> = logs
+        .iter()
+        .map(|l| remote.worker(&study, &remote.token, &study.id, l))
+        .collect();
+    assert!(wait_until(Duration::from_secs(60), || progress(&out) > 10));
+    signal(workers[0].id(), "STOP");
+    std::thread::sleep(Duration::from_secs(3));
+    signal(workers[0].id(), "CONT");
+    let (status, err) = finish(coord, Duration::from_secs(300));
+    assert!(status.success(), "{err}");
+    assert!(!err.contains("silent or hung"), "{err}");
+    let text = workers_exit(&study, workers, &logs, Duration::from_secs(10));
+    assert_eq!(text.matches("reason=Shutdown").count(), 2, "{text}");
+    check_exactly_once_and_identical(&read_csv(&out), 300);
+}
+
+/// Issue 24, item 4: a second of a grid's traffic, recorded by a client with no token
+/// and put again three times, evaluate nothing: every replayed frame is refused on both
+/// sides before it is decoded, and the workers evaluate each point exactly once.
+#[test]
+fn replayed_frames_evaluate_nothing() {
+    let study = Study::new("rr");
+    let remote = Remote::loopback();
+    let out = study.path("rr.csv");
+    let coord = remote.grid(&study, "rr.csv", 300).spawn().unwrap();
+    let logs: Vec<String> = (0..2).map(|i| format!("w{i}.log")).collect();
+    let workers: Vec<Child> = logs
+        .iter()
+        .map(|l| remote.worker(&study, &remote.token, &study.id, l))
+        .collect();
+    assert!(wait_until(Duration::from_secs(60), || progress(&out) > 5));
+    let inj = protocol::transport::remote::Injector::connect(&remote.endpoint, &study.id).unwrap();
+    let recorded = inj.record(Duration::from_secs(1)).unwrap();
+    let tasks = recorded.iter().filter(|(k, _)| k.contains("/c2w/")).count();
+    let results = recorded.iter().filter(|(k, _)| k.contains("/w2c/")).count();
+    assert!(
+        tasks > 0 && results > 0,
+        "recorded {tasks} frames to workers and {results} to the coordinator"
+    );
+    for _ in 0..3 {
+        inj.replay(&recorded).unwrap();
+    }
+    let (status, err) = finish(coord, Duration::from_secs(300));
+    assert!(status.success(), "{err}");
+    let text = workers_exit(&study, workers, &logs, Duration::from_secs(10));
+    let evaluated: u64 = text
+        .split("completed=")
+        .skip(1)
+        .filter_map(|t| t.split_whitespace().next()?.parse::<u64>().ok())
+        .sum();
+    assert_eq!(evaluated, 300, "evaluations for 300 points: {text}");
+    assert!(text.contains("a replayed or out-of-order frame"), "{text}");
+    assert!(
+        err.contains("refused a frame: a replayed or out-of-order frame"),
+        "{err}"
+    );
+    check_exactly_once_and_identical(&read_csv(&out), 300);
 }
 
 #[test]
@@ -339,6 +494,21 @@ fn garbage_on_the_study_key_expressions_is_rejected_and_the_grid_completes() {
             wrong_version.clone(),
         ];
         let tok = remote.token.as_bytes();
+        // A session id of nobody's, for frames sealed right (as only a token holder could)
+        // around garbage: numbered from 1 in its own window, so that they pass it and reach
+        // the decoder. Sealed for a real worker's session, a high number would shut that
+        // worker's own frames out (a token holder can do that; nobody else can).
+        let fake = "0123456789abcdef0123456789abcdef";
+        let fake_ctx = Context {
+            direction: Direction::ToCoordinator,
+            study: &study.id,
+            coordinator: inj.coordinator(),
+            session: fake,
+        };
+        for (n, g) in garbage.iter().enumerate() {
+            inj.to_coordinator(fake, &seal(tok, &fake_ctx, n as u64 + 1, g))
+                .unwrap();
+        }
         for zid in &zids {
             let to_c = Context {
                 direction: Direction::ToCoordinator,
@@ -351,28 +521,28 @@ fn garbage_on_the_study_key_expressions_is_rejected_and_the_grid_completes() {
                 ..to_c
             };
             for g in &garbage {
-                // Raw, sealed with a wrong token, and (as only a token holder could) sealed
-                // right around a frame that is not one.
+                // Raw, and sealed with a wrong token.
                 inj.to_coordinator(zid, g).unwrap();
-                inj.to_coordinator(zid, &seal(b"wrong", &to_c, g)).unwrap();
-                inj.to_coordinator(zid, &seal(tok, &to_c, g)).unwrap();
+                inj.to_coordinator(zid, &seal(b"wrong", &to_c, 1 << 40, g))
+                    .unwrap();
                 inj.to_worker(zid, g).unwrap();
-                inj.to_worker(zid, &seal(tok, &to_w, g)).unwrap();
+                // Sealed right but numbered 0: refused as a replay, before decoding.
+                inj.to_worker(zid, &seal(tok, &to_w, 0, g)).unwrap();
             }
             // A real worker's identity without the token: refused, whatever it says.
-            inj.to_coordinator(zid, &seal(b"wrong", &to_c, &shutdown))
+            inj.to_coordinator(zid, &seal(b"wrong", &to_c, 1 << 40, &shutdown))
                 .unwrap();
             // Valid shutdowns without the token, or sealed for the other worker, must not
             // stop a worker.
             inj.to_worker(zid, &shutdown).unwrap();
-            inj.to_worker(zid, &seal(b"wrong", &to_w, &shutdown))
+            inj.to_worker(zid, &seal(b"wrong", &to_w, 1 << 40, &shutdown))
                 .unwrap();
             let other = zids.iter().find(|z| *z != zid).unwrap();
             let elsewhere = Context {
                 session: other,
                 ..to_w
             };
-            inj.to_worker(zid, &seal(tok, &elsewhere, &shutdown))
+            inj.to_worker(zid, &seal(tok, &elsewhere, 1 << 40, &shutdown))
                 .unwrap();
         }
         // Garbage on every worker's key at once, and on keys that are no session's.
@@ -394,8 +564,8 @@ fn garbage_on_the_study_key_expressions_is_rejected_and_the_grid_completes() {
     );
     assert!(err.contains("protocol version 99"), "{err}");
     assert!(err.contains("refused a frame: not a session id"), "{err}");
-    assert!(text.contains("rejected frame: bad magic"), "{text}");
     assert!(text.contains("wrong or missing token"), "{text}");
+    assert!(text.contains("a replayed or out-of-order frame"), "{text}");
     assert_eq!(text.matches("reason=Shutdown").count(), 2, "{text}");
     check_exactly_once_and_identical(&read_csv(&out), 60);
 }
@@ -498,16 +668,20 @@ fn studies_with_local_and_remote_workers_equal_local_ones() {
 /// drop (the namespace takes its end of the pair with it).
 struct NetNs {
     name: String,
+    /// The host's end of the veth pair.
+    host_if: String,
 }
 
 impl NetNs {
-    /// `None` (with the reason) where namespaces cannot be made: not root, no `ip`.
-    fn create(host_addr: &str, ns_addr: &str) -> Result<Self, String> {
-        let tag = std::process::id() % 100_000;
+    /// The namespace number `net` of this test process (names unique per process and
+    /// test); an error (with the reason) where namespaces cannot be made: not root, no `ip`.
+    fn create_tagged(net: u8, host_addr: &str, ns_addr: &str) -> Result<Self, String> {
+        let tag = format!("{}x{net}", std::process::id() % 100_000);
+        let (host_if, ns_if) = (format!("ssh{tag}"), format!("ssn{tag}"));
         let me = Self {
             name: format!("ssw{tag}"),
+            host_if: host_if.clone(),
         };
-        let (host_if, ns_if) = (format!("ssh{tag}"), format!("ssn{tag}"));
         let steps: Vec<Vec<String>> = vec![
             vec!["netns".into(), "add".into(), me.name.clone()],
             vec![
@@ -572,6 +746,20 @@ impl NetNs {
         }
         Ok(me)
     }
+
+    /// Takes the link down (both ends lose it) for `span`, then up again.
+    fn cut(&self, span: Duration) {
+        let set = |state: &str| {
+            let ok = Command::new("ip")
+                .args(["link", "set", &self.host_if, state])
+                .status()
+                .is_ok_and(|s| s.success());
+            assert!(ok, "ip link set {} {state}", self.host_if);
+        };
+        set("down");
+        std::thread::sleep(span);
+        set("up");
+    }
 }
 
 impl Drop for NetNs {
@@ -582,23 +770,35 @@ impl Drop for NetNs {
     }
 }
 
-/// The workers live in their own network namespace, joined to the coordinator's by a veth
-/// pair with addresses of that private link only: they reach the coordinator as another host
-/// would, through a real interface, not through loopback or shared memory.
-#[test]
-fn workers_in_another_network_namespace_join_over_a_veth_link() {
-    let host_addr = "10.213.47.1";
-    let ns = match NetNs::create(host_addr, "10.213.47.2") {
-        Ok(ns) => ns,
-        // CI has root and `ip`: there a skip would hide a broken test, so it fails.
+/// A network namespace for a test, or `None` (skip) where none can be made; CI, which has
+/// root and `ip`, sets `STICKSLIP_REQUIRE_NETNS` so that a skip there would fail instead of
+/// hiding a broken test. Each test takes its own pair of /30 addresses (`net` in 0..64).
+fn netns_or_skip(net: u8) -> Option<(NetNs, String, String)> {
+    let (host_addr, ns_addr) = (
+        format!("10.213.{}.1", 40 + net),
+        format!("10.213.{}.2", 40 + net),
+    );
+    match NetNs::create_tagged(net, &host_addr, &ns_addr) {
+        Ok(ns) => Some((ns, host_addr, ns_addr)),
         Err(why) if std::env::var_os("STICKSLIP_REQUIRE_NETNS").is_some() => {
             panic!("STICKSLIP_REQUIRE_NETNS is set but no namespace could be made: {why}")
         }
         Err(why) => {
             eprintln!("skipped: cannot create a network namespace here ({why})");
-            return;
+            None
         }
+    }
+}
+
+/// The workers live in their own network namespace, joined to the coordinator's by a veth
+/// pair with addresses of that private link only: they reach the coordinator as another host
+/// would, through a real interface, not through loopback or shared memory.
+#[test]
+fn workers_in_another_network_namespace_join_over_a_veth_link() {
+    let Some((ns, host_addr, _)) = netns_or_skip(7) else {
+        return;
     };
+    let host_addr = host_addr.as_str();
     let study = Study::new("rn");
     let remote = Remote::on(host_addr);
     let coord = remote.grid(&study, "rn.csv", 60).spawn().unwrap();
@@ -614,5 +814,42 @@ fn workers_in_another_network_namespace_join_over_a_veth_link() {
     assert_eq!(err.matches("remote worker joined").count(), 2, "{err}");
     assert_eq!(text.matches("reason=Shutdown").count(), 2, "{text}");
     check_exactly_once_and_identical(&read_csv(&study.path("rn.csv")), 60);
+    drop(ns);
+}
+
+/// Issue 24, item 2: the link between the coordinator and its workers goes down for 5 s
+/// (longer than the 3 s lease: both sides close the connection) mid-grid, with the README's
+/// flags. The workers reconnect as new sessions within their grace, the coordinator waits
+/// for them and re-dispatches what the lost sessions held: the grid completes, every point
+/// once and identical to an in-process evaluation.
+#[test]
+fn a_five_second_link_cut_loses_nothing() {
+    let Some((ns, host_addr, _)) = netns_or_skip(8) else {
+        return;
+    };
+    let study = Study::new("rl");
+    let remote = Remote::on(&host_addr);
+    let out = study.path("rl.csv");
+    let coord = remote.grid(&study, "rl.csv", 120).spawn().unwrap();
+    let via = ["ip", "netns", "exec", ns.name.as_str()];
+    let logs: Vec<String> = (0..2).map(|i| format!("w{i}.log")).collect();
+    let workers: Vec<Child> = logs
+        .iter()
+        .map(|l| remote.worker_via(&via, &study, &remote.token, &study.id, l))
+        .collect();
+    assert!(wait_until(Duration::from_secs(120), || progress(&out) > 10));
+    let before = progress(&out);
+    ns.cut(Duration::from_secs(5));
+    let (status, err) = finish(coord, Duration::from_secs(300));
+    assert!(status.success(), "{err}");
+    assert!(before < 120, "the grid ended before the cut");
+    let text = workers_exit(&study, workers, &logs, Duration::from_secs(10));
+    assert_eq!(text.matches("reason=Shutdown").count(), 2, "{text}");
+    assert_eq!(
+        text.matches("reconnecting as a new session").count(),
+        2,
+        "both workers lost the link: {text}"
+    );
+    check_exactly_once_and_identical(&read_csv(&out), 120);
     drop(ns);
 }
