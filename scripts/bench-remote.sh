@@ -5,7 +5,10 @@
 #     and connection set-up cancel out), 1 and 2 tasks in flight;
 #  2. grid throughput with 1 and 2 workers on real LLE evaluations (100 P2 points at the
 #     defaults), and the 1 -> 2 ratio.
-# Builds the binaries with the feature `zenoh`. Usage: scripts/bench-remote.sh
+# With BASELINE=DIR (a directory holding `coordinator` and `worker` of another build, e.g. the
+# previous commit's), only section 1b runs: the per-task overhead over zenoh of those binaries
+# and ours, interleaved, and the ratio of the median slopes.
+# Builds the binaries with the feature `zenoh`. Usage: [BASELINE=DIR] scripts/bench-remote.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release -q --workspace --features stickslip-coordinator/zenoh
@@ -20,6 +23,7 @@ n=$1
 print('K1')
 for i in range(n): print(0.5 + 0.5*i/n)" > "$dir/p$1.csv"; }
 points 2000; points 10000
+if [ -n "${BASELINE:-}" ]; then points 30000; fi
 
 # grid TRANSPORT WORKERS ARGS...: one grid, over iceoryx2 (local workers spawned by the
 # coordinator) or zenoh (--workers 0 --listen, and WORKERS `worker serve --connect`).
@@ -61,6 +65,40 @@ best() {  # best wall time of 3 grids: transport, points file, tasks in flight
   done
   echo "$b"
 }
+
+if [ -n "${BASELINE:-}" ]; then
+  echo "# 1b. per-task overhead over zenoh, these binaries against $BASELINE: 10 rounds, each"
+  echo "#     2000 then 30000 tasks with both builds (ABBA order); the median slope of each"
+  ours=$bin
+  one() {  # wall time of one grid: points file, tasks in flight
+    rm -f "$dir/o.csv"
+    local t0; t0=$(now)
+    grid zenoh 1 --points "$1" "${tiny[@]}" --max-in-flight "$2" -o "$dir/o.csv"
+    local t1; t1=$(now)
+    rows "$dir/o.csv" $(($(wc -l < "$1") - 1))
+    python3 -c "print($t1 - $t0)"
+  }
+  for inflight in 1 2; do
+    so=(); sb=()
+    for round in 1 2 3 4 5 6 7 8 9 10; do
+      # ABBA order: which build goes first alternates, so that a drift of the machine
+      # does not favour one.
+      for who in $( [ $((round % 2)) = 1 ] && echo "ours base" || echo "base ours"); do
+        if [ "$who" = ours ]; then bin=$ours; else bin=$BASELINE; fi
+        a=$(one "$dir/p2000.csv" $inflight); b=$(one "$dir/p30000.csv" $inflight)
+        slope=$(python3 -c "print(1e3*($b-$a)/28000)")
+        if [ "$who" = ours ]; then so+=("$slope"); else sb+=("$slope"); fi
+      done
+    done
+    bin=$ours
+    python3 -c "
+import statistics as st
+o, b = [$(IFS=,; echo "${so[*]}")], [$(IFS=,; echo "${sb[*]}")]
+mo, mb = st.median(o), st.median(b)
+print(f'  in flight $inflight: ours {mo:.4f} ms per task (range {min(o):.4f}-{max(o):.4f}), baseline {mb:.4f} ({min(b):.4f}-{max(b):.4f}), ratio {mo/mb:.3f}')"
+  done
+  exit 0
+fi
 
 echo "# 1. per-task overhead, 1 worker (slope between 2000 and 10000 near-empty tasks)"
 for transport in iceoryx2 zenoh; do
