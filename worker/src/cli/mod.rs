@@ -44,6 +44,60 @@ pub enum Command {
     /// iceoryx2 (same host) or zenoh (`--connect`, another host) until told to stop, SIGTERM,
     /// or the coordinator's death.
     Serve(ServeArgs),
+    /// Evaluate your own model program at one point, as a worker drives it (to check that it
+    /// speaks the protocol of the README's "Your own simulator"): prints the outputs as JSON;
+    /// exit 1 with the cause and its stderr's last lines if the evaluation fails.
+    EvalModel(EvalModelArgs),
+    /// Run a model program as the guard of its process group (internal: the command driver
+    /// starts every program this way, so that no program outlives its worker).
+    #[command(hide = true)]
+    Guard(GuardArgs),
+}
+
+/// Arguments of `worker eval-model`.
+#[derive(Debug, Args)]
+pub struct EvalModelArgs {
+    /// The model's parameter names, in order, comma-separated.
+    #[arg(long, value_delimiter = ',', required = true)]
+    params: Vec<String>,
+    /// Its output names, comma-separated.
+    #[arg(long, value_delimiter = ',', required = true)]
+    outputs: Vec<String>,
+    /// The point: one value per parameter, comma-separated.
+    #[arg(long, value_delimiter = ',', required = true)]
+    at: Vec<f64>,
+    /// One process per evaluation (in a scratch directory) instead of one persistent process.
+    #[arg(long)]
+    one_shot: bool,
+    /// With --one-shot: write the request into this file of the scratch directory instead of
+    /// the program's stdin.
+    #[arg(long, requires = "one_shot", value_name = "NAME")]
+    input_file: Option<String>,
+    /// With --one-shot: read the response from this file of the scratch directory instead of
+    /// the program's stdout.
+    #[arg(long, requires = "one_shot", value_name = "NAME")]
+    results_file: Option<String>,
+    /// Seconds the evaluation may take before the program is killed.
+    #[arg(long, default_value_t = 600.0)]
+    timeout: f64,
+    /// Working directory of the program, and where one-shot scratch directories go
+    /// [default: the current directory].
+    #[arg(long)]
+    dir: Option<PathBuf>,
+    /// The program and its arguments, after `--`.
+    #[arg(last = true, required = true, value_name = "COMMAND")]
+    command: Vec<String>,
+}
+
+/// Arguments of `worker guard`.
+#[derive(Debug, Args)]
+pub struct GuardArgs {
+    /// The process whose death ends the program.
+    #[arg(long)]
+    parent: u32,
+    /// The program and its arguments.
+    #[arg(last = true, required = true)]
+    command: Vec<std::ffi::OsString>,
 }
 
 /// Arguments of `worker serve`.
@@ -239,7 +293,77 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Trace(a) => trace(a),
         Command::Scan(a) => scan(a),
         Command::Serve(a) => serve(a),
+        Command::EvalModel(a) => eval_model(a),
+        Command::Guard(a) => std::process::exit(crate::model::command::guard(a.parent, &a.command)),
     }
+}
+
+fn eval_model(a: EvalModelArgs) -> Result<(), CliError> {
+    use crate::model::command::{CommandModel, CommandOptions, Input, Protocol, Response};
+    use crate::model::{evaluate_checked, Spec};
+    fn names(v: &[String]) -> Vec<&str> {
+        v.iter().map(String::as_str).collect()
+    }
+    let spec = Spec::new("eval-model", &names(&a.params), &names(&a.outputs)).map_err(usage)?;
+    if a.at.len() != spec.params.len() {
+        return Err(usage(anyhow::anyhow!(
+            "--at gives {} values for {} parameters ({})",
+            a.at.len(),
+            spec.params.len(),
+            spec.params.join(", ")
+        )));
+    }
+    if !(a.timeout > 0.0 && a.timeout <= MAX_WAIT_SECS as f64) {
+        return Err(usage(anyhow::anyhow!(
+            "--timeout must be a positive number of seconds, at most {MAX_WAIT_SECS}; got {}",
+            a.timeout
+        )));
+    }
+    let protocol = if a.one_shot {
+        Protocol::OneShot {
+            input: a.input_file.map_or(Input::Stdin, Input::File),
+            response: a.results_file.map_or(Response::Stdout, Response::File),
+        }
+    } else {
+        Protocol::Persistent
+    };
+    let dir = match a.dir {
+        Some(d) => d,
+        None => std::env::current_dir().map_err(run_err)?,
+    };
+    if !dir.is_dir() {
+        return Err(usage(anyhow::anyhow!(
+            "--dir {} is not a directory",
+            dir.display()
+        )));
+    }
+    let opts = CommandOptions {
+        argv: a.command,
+        protocol,
+        dir,
+        guard: std::env::current_exe().ok(),
+    };
+    let mut model = CommandModel::new(spec, opts).map_err(|e| usage(anyhow::anyhow!(e)))?;
+    let timeout = std::time::Duration::from_secs_f64(a.timeout);
+    let outputs = evaluate_checked(&mut model, &a.at, Some(timeout))
+        .map_err(|f| run_err(anyhow::anyhow!("the evaluation failed: {}", f.message())))?;
+    let spec = crate::model::Model::spec(&model);
+    let mut out = serde_json::Map::new();
+    for (name, o) in spec.outputs.iter().zip(&outputs) {
+        let mut v = serde_json::Map::new();
+        v.insert("value".into(), o.value.into());
+        if let Some(u) = o.uncertainty {
+            v.insert("uncertainty".into(), u.into());
+        }
+        out.insert(name.clone(), serde_json::Value::Object(v));
+    }
+    let mut params = serde_json::Map::new();
+    for (name, x) in spec.params.iter().zip(&a.at) {
+        params.insert(name.clone(), (*x).into());
+    }
+    let doc = serde_json::json!({ "params": params, "outputs": out });
+    println!("{doc}");
+    Ok(())
 }
 
 fn serve(a: ServeArgs) -> Result<(), CliError> {
