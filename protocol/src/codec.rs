@@ -148,43 +148,45 @@ mod tests {
         Message::Task(Task {
             task_id: 7,
             attempt: 1,
-            params: Params {
-                m: 1.0,
-                v0: 0.1,
-                d: 0.0,
-                mu_s: 0.3,
-                vs: 0.1,
-                u0: 0.1,
-                n0: 1.0,
-                sigma0: 100.0,
-                sigma1: 10.0,
-                sigma2: 0.1,
-                omega: 0.6,
-                k1: 0.75,
-                k2: 0.3,
-                mu_k: 0.15,
-                z: ZConvention::SteadyState { ratio: 0.7 },
-            },
-            settings: EvalSettings {
-                rtol: 1e-7,
-                atol: 1e-9,
-                h_max: 1.0,
-                max_steps: 50_000_000,
-                window_start: 150.0,
-                window_end: 250.0,
-                threshold: 1e-4,
-                root_subdivisions: 4,
-                root_tolerance: 1e-13,
-                lyapunov: Some(LyapunovSettings {
-                    spectrum: false,
-                    method: LyapunovMethod::Perturbation { delta: 1e-6 },
-                    t_transient: 200.0,
-                    t_average: 2000.0,
-                    blocks: 20,
-                    early_stop: Some((4, 4.0)),
-                    max_growth: 10.0,
-                    control_reference_only: true,
-                }),
+            job: Job::Oscillator {
+                params: Params {
+                    m: 1.0,
+                    v0: 0.1,
+                    d: 0.0,
+                    mu_s: 0.3,
+                    vs: 0.1,
+                    u0: 0.1,
+                    n0: 1.0,
+                    sigma0: 100.0,
+                    sigma1: 10.0,
+                    sigma2: 0.1,
+                    omega: 0.6,
+                    k1: 0.75,
+                    k2: 0.3,
+                    mu_k: 0.15,
+                    z: ZConvention::SteadyState { ratio: 0.7 },
+                },
+                settings: EvalSettings {
+                    rtol: 1e-7,
+                    atol: 1e-9,
+                    h_max: 1.0,
+                    max_steps: 50_000_000,
+                    window_start: 150.0,
+                    window_end: 250.0,
+                    threshold: 1e-4,
+                    root_subdivisions: 4,
+                    root_tolerance: 1e-13,
+                    lyapunov: Some(LyapunovSettings {
+                        spectrum: false,
+                        method: LyapunovMethod::Perturbation { delta: 1e-6 },
+                        t_transient: 200.0,
+                        t_average: 2000.0,
+                        blocks: 20,
+                        early_stop: Some((4, 4.0)),
+                        max_growth: 10.0,
+                        control_reference_only: true,
+                    }),
+                },
             },
         })
     }
@@ -197,7 +199,7 @@ mod tests {
     fn fixed_wire_format() {
         // Frozen byte vectors: if one of these changes, the wire format changed and
         // PROTOCOL_VERSION must be bumped.
-        assert_eq!(hex(&encode(&Message::Shutdown).unwrap()), "53534c50020004");
+        assert_eq!(hex(&encode(&Message::Shutdown).unwrap()), "53534c50030004");
         let hb = Message::Heartbeat(Heartbeat {
             worker_id: 3,
             in_flight: 1,
@@ -205,7 +207,7 @@ mod tests {
         });
         assert_eq!(
             hex(&encode(&hb).unwrap()),
-            "53534c5002000303 01fb2c01".replace(' ', "")
+            "53534c5003000303 01fb2c01".replace(' ', "")
         );
         let hello = Message::Hello(Hello {
             worker_id: 2,
@@ -215,20 +217,45 @@ mod tests {
                 lle: true,
                 spectrum: true,
                 max_in_flight: 2,
+                model: None,
             },
         });
         assert_eq!(
             hex(&encode(&hello).unwrap()),
-            "53534c5002000002fc70110100020101 02".replace(' ', "")
+            "53534c5003000002fc70110100020101 02 00".replace(' ', "")
         );
         let task = encode(&sample_task()).unwrap();
         assert_eq!(
             &task[..8],
-            &[0x53, 0x53, 0x4c, 0x50, 0x02, 0x00, 0x01, 0x07]
+            &[0x53, 0x53, 0x4c, 0x50, 0x03, 0x00, 0x01, 0x07]
         );
-        // The first parameter, M = 1.0, as IEEE-754 little-endian bytes after the attempt.
-        assert_eq!(&task[9..17], &1.0f64.to_le_bytes());
-        assert_eq!(task.len(), 239);
+        // After the attempt, the job's variant (0: the oscillator), then the first parameter,
+        // M = 1.0, as IEEE-754 little-endian bytes.
+        assert_eq!(task[9], 0);
+        assert_eq!(&task[10..18], &1.0f64.to_le_bytes());
+        assert_eq!(task.len(), 240);
+        // A model's task: the variant 1, the name, the fingerprint, the vector.
+        let model = encode(&Message::Task(Task {
+            task_id: 7,
+            attempt: 1,
+            job: Job::Model {
+                model: ModelId {
+                    name: "b".into(),
+                    fingerprint: 5,
+                },
+                params: vec![0.5],
+                timeout_ms: 9,
+            },
+        }))
+        .unwrap();
+        assert_eq!(
+            hex(&model),
+            format!(
+                "53534c50030001070101016205 01{} 09",
+                hex(&0.5f64.to_le_bytes())
+            )
+            .replace(' ', "")
+        );
     }
 
     #[test]

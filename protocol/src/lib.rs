@@ -13,5 +13,7 @@ pub mod transport;
 /// read.
 ///
 /// History: 2 — `LyapunovSettings::method` (the paper's axis-Jacobian estimator) replaced
-/// the optional perturbation size.
-pub const PROTOCOL_VERSION: u16 = 2;
+/// the optional perturbation size. 3 — models by name: `Task::job` (the oscillator, or a
+/// model's identity and parameter vector), `Outcome::Outputs`, `Capabilities::model`, and
+/// the model failure kinds.
+pub const PROTOCOL_VERSION: u16 = 3;

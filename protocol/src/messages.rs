@@ -43,6 +43,21 @@ pub struct Capabilities {
     pub spectrum: bool,
     /// Tasks the worker accepts in its buffer at once.
     pub max_in_flight: u32,
+    /// The model it serves besides the oscillator (`worker serve --model`, or a Rust model's
+    /// own worker binary); `None`: the oscillator only.
+    pub model: Option<ModelId>,
+}
+
+/// Which model a task is for: its name and a fingerprint of its declaration (parameters,
+/// outputs, command line and the content of the files it names, or a user's version
+/// string), so that a worker serving another model, or another version of it, refuses the
+/// task instead of computing something else.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct ModelId {
+    /// The model's name.
+    pub name: String,
+    /// FNV-1a 64 of its declaration.
+    pub fingerprint: u64,
 }
 
 /// One evaluation request. Workers are stateless: this is all they need.
@@ -52,10 +67,34 @@ pub struct Task {
     pub task_id: u64,
     /// 1 for the first dispatch, incremented on every re-dispatch.
     pub attempt: u32,
-    /// The full parameter set.
-    pub params: Params,
-    /// The evaluation settings.
-    pub settings: EvalSettings,
+    /// What to evaluate.
+    pub job: Job,
+}
+
+/// What a task evaluates.
+// The oscillator's variant is the large one and the common one: boxing it would allocate
+// for every task to spare the rarer model tasks a few hundred bytes.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Job {
+    /// The built-in friction oscillator (docs/methods.md §1).
+    Oscillator {
+        /// The full parameter set.
+        params: Params,
+        /// The evaluation settings.
+        settings: EvalSettings,
+    },
+    /// Any other model, by identity: a parameter vector in the model's declared order.
+    Model {
+        /// The model.
+        model: ModelId,
+        /// One value per declared parameter.
+        params: Vec<f64>,
+        /// Time the evaluation may take (ms): past it the worker kills the program and
+        /// reports a failed evaluation (the coordinator sets it below its task timeout, so
+        /// that a hung program costs one evaluation, not the worker).
+        timeout_ms: u64,
+    },
 }
 
 /// Model parameters (docs/methods.md §1), every one explicit.
@@ -195,10 +234,21 @@ pub struct TaskResult {
 /// Values or error.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Outcome {
-    /// The evaluation succeeded.
+    /// The oscillator's evaluation succeeded.
     Values(Values),
     /// The evaluation failed.
     Failed(TaskError),
+    /// A model's evaluation succeeded: one output per declared output, in order.
+    Outputs(Vec<OutputValue>),
+}
+
+/// One output of a model.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct OutputValue {
+    /// The value.
+    pub value: f64,
+    /// Its standard error, if the model gives one.
+    pub uncertainty: Option<f64>,
 }
 
 /// The quantities of interest.
@@ -239,8 +289,14 @@ pub enum TaskErrorKind {
     InvalidSettings,
     /// The integration failed (step size, step budget, non-finite state).
     Integration,
-    /// The worker does not support what was asked.
+    /// The worker does not support what was asked (another model, or none).
     Unsupported,
+    /// A model (or its program) failed: it reported an error, exited or crashed.
+    Model,
+    /// A model's program gave no answer in the time allowed and was killed.
+    Timeout,
+    /// A model's answer was not one: garbage, a wrong id, a missing or non-finite output.
+    BadAnswer,
 }
 
 /// Integrator work counters.

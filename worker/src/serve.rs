@@ -3,8 +3,10 @@
 //! heartbeats back; exits on a shutdown message, on SIGTERM or SIGINT, and soon after the
 //! coordinator dies.
 
+use crate::model::Model;
 use crate::wire::run_task;
-use protocol::messages::{Capabilities, Heartbeat, Hello, Message, Task};
+use crate::wire::Served;
+use protocol::messages::{Capabilities, Heartbeat, Hello, Message, ModelId, Task};
 use protocol::transport::{Namespace, RemoteOptions, ResultLink, TransportError, Wake, WorkerBus};
 use protocol::PROTOCOL_VERSION;
 use std::path::PathBuf;
@@ -33,6 +35,36 @@ pub struct ServeOptions {
     /// Join a coordinator on another host over zenoh instead of the local iceoryx2
     /// namespace (`index` and `root` are then unused: the coordinator assigns the index).
     pub connect: Option<RemoteOptions>,
+    /// The model served besides the oscillator.
+    pub model: Option<ModelSource>,
+}
+
+/// A model a worker serves: its identity, and how to make it (anew for each session, on the
+/// evaluation thread).
+#[derive(Clone)]
+pub struct ModelSource {
+    /// The identity announced in the hello and required of every task.
+    pub id: ModelId,
+    make: Arc<dyn Fn() -> Result<Box<dyn Model>, String> + Send + Sync>,
+}
+
+impl ModelSource {
+    /// A source of models made by `make`, announced as `id`.
+    pub fn new(
+        id: ModelId,
+        make: impl Fn() -> Result<Box<dyn Model>, String> + Send + Sync + 'static,
+    ) -> Self {
+        Self {
+            id,
+            make: Arc::new(make),
+        }
+    }
+}
+
+impl std::fmt::Debug for ModelSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ModelSource").field("id", &self.id).finish()
+    }
 }
 
 impl ServeOptions {
@@ -47,6 +79,7 @@ impl ServeOptions {
             connect_timeout: Duration::from_secs(60),
             max_in_flight: 2,
             connect: None,
+            model: None,
         }
     }
 }
@@ -128,7 +161,12 @@ pub fn serve(opts: &ServeOptions) -> Result<ExitReason, ServeError> {
 
 fn serve_on(opts: &ServeOptions, bus: WorkerBus) -> Result<ExitReason, ServeError> {
     let counters = Arc::new(Counters::default());
-    let (tasks, evaluator) = spawn_evaluator(bus.result_link(), opts.index, counters.clone())?;
+    let (tasks, evaluator) = spawn_evaluator(
+        bus.result_link(),
+        opts.index,
+        opts.model.clone(),
+        counters.clone(),
+    )?;
     let reason = serve_loop(opts, &bus, &tasks, &counters)?;
     let busy = counters.in_flight.load(Ordering::SeqCst) > 0;
     let reason = match reason {
@@ -180,6 +218,7 @@ fn serve_loop(
             lle: true,
             spectrum: true,
             max_in_flight: opts.max_in_flight,
+            model: opts.model.as_ref().map(|m| m.id.clone()),
         },
     });
     // All ports exist now: announce.
@@ -283,6 +322,7 @@ fn serve_loop(
 fn spawn_evaluator(
     link: ResultLink,
     index: u32,
+    source: Option<ModelSource>,
     counters: Arc<Counters>,
 ) -> Result<(mpsc::Sender<Task>, std::thread::JoinHandle<()>), ServeError> {
     let (task_tx, task_rx) = mpsc::channel::<Task>();
@@ -290,6 +330,13 @@ fn spawn_evaluator(
     let handle = std::thread::Builder::new()
         .name(format!("eval-{index}"))
         .spawn(move || {
+            let mut model = match source.as_ref().map(|s| (s.make)()).transpose() {
+                Ok(m) => m,
+                Err(e) => {
+                    let _ = ready_tx.send(Err(format!("the model cannot be made: {e}")));
+                    return;
+                }
+            };
             let sender = match link.open() {
                 Ok(s) => {
                     let _ = ready_tx.send(Ok(()));
@@ -307,7 +354,12 @@ fn spawn_evaluator(
                 }
                 // A panic here would leave the task held forever: die instead, so that the
                 // coordinator sees the death and re-dispatches (or gives up after three).
-                let Ok(result) = std::panic::catch_unwind(|| run_task(&task, index)) else {
+                let served = source.as_ref().zip(model.as_mut()).map(|(s, m)| Served {
+                    id: &s.id,
+                    model: m.as_mut(),
+                });
+                let run = std::panic::AssertUnwindSafe(|| run_task(&task, index, served));
+                let Ok(result) = std::panic::catch_unwind(run) else {
                     tracing::error!(task = task.task_id, "evaluation panicked; exiting");
                     std::process::exit(70);
                 };

@@ -144,32 +144,85 @@ pub fn settings_from_wire(w: &wire::EvalSettings) -> Result<EvalSettings, EvalEr
     Ok(s)
 }
 
+/// The model a worker serves besides the oscillator, with its identity.
+pub struct Served<'a> {
+    /// Its identity (as announced in the hello).
+    pub id: &'a wire::ModelId,
+    /// The model.
+    pub model: &'a mut dyn crate::model::Model,
+}
+
 /// Evaluates a task message; every failure becomes a typed error in the result, never a
-/// panic.
-pub fn run_task(task: &wire::Task, worker_id: u32) -> wire::TaskResult {
+/// panic. A model's task is evaluated by `served` if it is that model.
+pub fn run_task(task: &wire::Task, worker_id: u32, served: Option<Served<'_>>) -> wire::TaskResult {
     let start = Instant::now();
     let fail = |kind, message: String| wire::Outcome::Failed(wire::TaskError { kind, message });
     let mut stats = wire::StepStats::default();
-    let outcome = match (
-        params_from_wire(&task.params),
-        settings_from_wire(&task.settings),
-    ) {
-        (Err(e), _) => fail(wire::TaskErrorKind::InvalidParams, e.to_string()),
-        (_, Err(e)) => fail(wire::TaskErrorKind::InvalidSettings, e.to_string()),
-        (Ok(p), Ok(s)) => match evaluate(&p, &s) {
-            Ok(e) => {
-                stats = wire::StepStats {
-                    accepted: e.stats.accepted,
-                    rejected: e.stats.rejected,
-                    rhs_calls: e.stats.rhs_calls,
-                };
-                wire::Outcome::Values(values_to_wire(&e))
+    let outcome = match &task.job {
+        wire::Job::Oscillator { params, settings } => {
+            match (params_from_wire(params), settings_from_wire(settings)) {
+                (Err(e), _) => fail(wire::TaskErrorKind::InvalidParams, e.to_string()),
+                (_, Err(e)) => fail(wire::TaskErrorKind::InvalidSettings, e.to_string()),
+                (Ok(p), Ok(s)) => match evaluate(&p, &s) {
+                    Ok(e) => {
+                        stats = wire::StepStats {
+                            accepted: e.stats.accepted,
+                            rejected: e.stats.rejected,
+                            rhs_calls: e.stats.rhs_calls,
+                        };
+                        wire::Outcome::Values(values_to_wire(&e))
+                    }
+                    Err(EvalError::Lyapunov(LyapunovError::NoJacobian)) => fail(
+                        wire::TaskErrorKind::Unsupported,
+                        LyapunovError::NoJacobian.to_string(),
+                    ),
+                    Err(e) => fail(wire::TaskErrorKind::Integration, e.to_string()),
+                },
             }
-            Err(EvalError::Lyapunov(LyapunovError::NoJacobian)) => fail(
+        }
+        wire::Job::Model {
+            model,
+            params,
+            timeout_ms,
+        } => match served {
+            Some(s) if s.id == model => {
+                let timeout = std::time::Duration::from_millis(*timeout_ms);
+                match crate::model::evaluate_checked(s.model, params, Some(timeout)) {
+                    Ok(out) => wire::Outcome::Outputs(
+                        out.iter()
+                            .map(|o| wire::OutputValue {
+                                value: o.value,
+                                uncertainty: o.uncertainty,
+                            })
+                            .collect(),
+                    ),
+                    Err(f) => {
+                        use crate::model::FailureKind as K;
+                        let kind = match f.kind {
+                            K::InvalidParams => wire::TaskErrorKind::InvalidParams,
+                            K::Model => wire::TaskErrorKind::Model,
+                            K::Timeout => wire::TaskErrorKind::Timeout,
+                            K::BadAnswer => wire::TaskErrorKind::BadAnswer,
+                        };
+                        fail(kind, f.message())
+                    }
+                }
+            }
+            Some(s) => fail(
                 wire::TaskErrorKind::Unsupported,
-                LyapunovError::NoJacobian.to_string(),
+                format!(
+                    "this worker serves model {} (fingerprint {:016x}), not {} ({:016x})",
+                    s.id.name, s.id.fingerprint, model.name, model.fingerprint
+                ),
             ),
-            Err(e) => fail(wire::TaskErrorKind::Integration, e.to_string()),
+            None => fail(
+                wire::TaskErrorKind::Unsupported,
+                format!(
+                    "this worker serves the oscillator only, not model {} (start it with \
+                     --model)",
+                    model.name
+                ),
+            ),
         },
     };
     wire::TaskResult {
@@ -215,10 +268,12 @@ mod tests {
         let task = wire::Task {
             task_id: 1,
             attempt: 1,
-            params: w,
-            settings: settings_to_wire(&EvalSettings::sticking_only()),
+            job: wire::Job::Oscillator {
+                params: w,
+                settings: settings_to_wire(&EvalSettings::sticking_only()),
+            },
         };
-        let r = run_task(&task, 0);
+        let r = run_task(&task, 0, None);
         match r.outcome {
             wire::Outcome::Failed(e) => {
                 assert_eq!(e.kind, wire::TaskErrorKind::InvalidParams);

@@ -1,7 +1,9 @@
 //! The pure bookkeeping of dispatch — which worker holds which task, attempts, strikes,
 //! timeouts, duplicate and stale results — unit-tested without processes.
 
-use protocol::messages::{EvalSettings as WireSettings, Params as WireParams, Task, TaskResult};
+use protocol::messages::{
+    EvalSettings as WireSettings, Job as WireJob, ModelId, Params as WireParams, Task, TaskResult,
+};
 use protocol::transport::remote::REMOTE_BASE;
 use protocol::transport::TASK_BUFFER;
 use std::collections::{BTreeMap, HashMap, VecDeque};
@@ -12,10 +14,30 @@ use std::time::{Duration, Instant};
 pub struct Job {
     /// Identifier, unique within the dispatcher's life.
     pub id: u64,
-    /// Full parameter set.
-    pub params: WireParams,
-    /// Evaluation settings.
-    pub settings: WireSettings,
+    /// What to evaluate.
+    pub work: WireJob,
+}
+
+impl Job {
+    /// An evaluation of the oscillator.
+    pub fn oscillator(id: u64, params: WireParams, settings: WireSettings) -> Self {
+        Self {
+            id,
+            work: WireJob::Oscillator { params, settings },
+        }
+    }
+
+    /// An evaluation of `model` at `params` (in the model's order), given `timeout`.
+    pub fn model(id: u64, model: ModelId, params: Vec<f64>, timeout: Duration) -> Self {
+        Self {
+            id,
+            work: WireJob::Model {
+                model,
+                params,
+                timeout_ms: u64::try_from(timeout.as_millis()).unwrap_or(u64::MAX),
+            },
+        }
+    }
 }
 
 /// Why a job was given up.
@@ -389,8 +411,7 @@ impl Ledger {
                 let task = Task {
                     task_id: id,
                     attempt: e.attempt,
-                    params: e.job.params,
-                    settings: e.job.settings,
+                    job: e.job.work.clone(),
                 };
                 if let Some(s) = self.slots.get_mut(&w) {
                     if s.held.is_empty() {
@@ -450,11 +471,7 @@ mod tests {
     fn job(id: u64) -> Job {
         let p = worker::wire::params_to_wire(&dynamics::params::Params::default());
         let s = worker::wire::settings_to_wire(&dynamics::eval::EvalSettings::sticking_only());
-        Job {
-            id,
-            params: p,
-            settings: s,
-        }
+        Job::oscillator(id, p, s)
     }
 
     fn result(t: &Task, w: u32) -> TaskResult {

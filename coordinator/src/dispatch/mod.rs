@@ -37,6 +37,11 @@ pub struct DispatchConfig {
     pub max_respawns: usize,
     /// Also accept workers on other hosts at this zenoh endpoint.
     pub listen: Option<RemoteOptions>,
+    /// The model this run evaluates besides the oscillator: only workers that serve it (and
+    /// announce it in their hello) are admitted; `None` admits the oscillator's workers only.
+    pub model: Option<protocol::messages::ModelId>,
+    /// Extra arguments of every spawned `worker serve` (`--model FILE` for a model).
+    pub worker_args: Vec<std::ffi::OsString>,
 }
 
 impl DispatchConfig {
@@ -50,6 +55,8 @@ impl DispatchConfig {
             worker_heartbeat: Duration::from_millis(200),
             max_respawns: 50 + 20 * spawn,
             listen: None,
+            model: None,
+            worker_args: Vec::new(),
         }
     }
 }
@@ -103,6 +110,8 @@ pub struct Dispatcher {
     early_exits: usize,
     last_tick: Instant,
     rejected_frames: u64,
+    /// Workers refused for serving another model (logged once each).
+    misfits: std::collections::HashSet<u32>,
 }
 
 impl Dispatcher {
@@ -119,6 +128,7 @@ impl Dispatcher {
             early_exits: 0,
             last_tick: Instant::now(),
             rejected_frames: 0,
+            misfits: std::collections::HashSet::new(),
         };
         for i in 0..d.cfg.spawn as u32 {
             d.spawn(i)?;
@@ -140,6 +150,7 @@ impl Dispatcher {
                 "--heartbeat-ms",
                 &self.cfg.worker_heartbeat.as_millis().to_string(),
             ])
+            .args(&self.cfg.worker_args)
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .spawn()
@@ -236,6 +247,23 @@ impl Dispatcher {
                             "worker speaks protocol {}, we speak {PROTOCOL_VERSION}",
                             h.protocol
                         );
+                        continue;
+                    }
+                    if h.capabilities.model != self.cfg.model {
+                        self.rejected_frames += 1;
+                        let serves = |m: &Option<protocol::messages::ModelId>| match m {
+                            Some(m) => format!("model {} ({:016x})", m.name, m.fingerprint),
+                            None => "the oscillator".to_owned(),
+                        };
+                        if self.misfits.insert(h.worker_id) {
+                            tracing::error!(
+                                worker = h.worker_id,
+                                "a worker that serves {} joined a run of {}: asked to leave",
+                                serves(&h.capabilities.model),
+                                serves(&self.cfg.model)
+                            );
+                        }
+                        let _ = self.bus.send(h.worker_id, &Message::Shutdown);
                         continue;
                     }
                     self.ledger

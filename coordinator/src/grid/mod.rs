@@ -450,11 +450,11 @@ pub fn run_grid_with(
         }
     };
     for &i in &todo {
-        d.submit(Job {
-            id: i as u64,
-            params: params_to_wire(&plan.points[i]),
+        d.submit(Job::oscillator(
+            i as u64,
+            params_to_wire(&plan.points[i]),
             settings,
-        });
+        ));
     }
     let mut no_worker_since: Option<Instant> = None;
     let result = (|| {

@@ -450,6 +450,14 @@ pub fn format_row(plan: &GridPlan, c: &Completion) -> String {
                     sanitize(&e.message)
                 );
             }
+            // Only the oscillator's workers are admitted to an oscillator grid.
+            Outcome::Outputs(_) => {
+                let _ = write!(
+                    row,
+                    ",failed,,,,,,{},{},{},{},a model's outputs for an oscillator point",
+                    result.attempt, result.worker_id, result.seconds, result.stats.rhs_calls,
+                );
+            }
         },
         Completion::Failed {
             attempts, reason, ..

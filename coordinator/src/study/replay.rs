@@ -121,6 +121,11 @@ pub fn result_record(r: &TaskResult, x: &[f64]) -> Value {
             "kind": "failed", "id": r.task_id, "x": x, "attempts": r.attempt,
             "reason": format!("{:?}: {}", e.kind, e.message),
         }),
+        // Only the oscillator's workers are admitted to an oscillator study.
+        Outcome::Outputs(_) => json!({
+            "kind": "failed", "id": r.task_id, "x": x, "attempts": r.attempt,
+            "reason": "a model's outputs for an oscillator point",
+        }),
     }
 }
 

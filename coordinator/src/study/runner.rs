@@ -90,11 +90,7 @@ impl<'a> Runner<'a> {
             path: self.run.dir.clone(),
             detail: format!("proposal {id}: {e}"),
         })?;
-        let job = Job {
-            id,
-            params: params_to_wire(&params),
-            settings: self.wire_settings,
-        };
+        let job = Job::oscillator(id, params_to_wire(&params), self.wire_settings);
         self.dispatcher()?.submit(job);
         Ok(())
     }

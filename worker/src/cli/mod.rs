@@ -136,6 +136,12 @@ pub struct ServeArgs {
     /// Exit as soon as this process is no longer our parent (set by a spawning coordinator).
     #[arg(long)]
     coordinator_pid: Option<u32>,
+    /// Serve the model of this problem file (its `[model]` table: README, "Your own
+    /// simulator") besides the oscillator: the program runs in the file's directory, and the
+    /// coordinator admits this worker only to runs of the same model (same declaration and
+    /// the same content of the files its command names).
+    #[arg(long, value_name = "FILE")]
+    model: Option<PathBuf>,
     /// Heartbeat and liveness-check period (ms).
     #[arg(long, default_value_t = 200)]
     heartbeat_ms: u64,
@@ -380,6 +386,18 @@ fn serve(a: ServeArgs) -> Result<(), CliError> {
         o.connect = Some(protocol::transport::RemoteOptions::new(endpoint, token).map_err(usage)?);
     }
     o.coordinator_pid = a.coordinator_pid;
+    if let Some(path) = &a.model {
+        use crate::model::file::ModelFile;
+        let file = ModelFile::read(path)
+            .map_err(usage)?
+            .ok_or_else(|| usage(anyhow::anyhow!("{} has no [model] table", path.display())))?;
+        let guard = std::env::current_exe().ok();
+        tracing::info!(model = %file.id.name, fingerprint = %format!("{:016x}", file.id.fingerprint), "serving a model");
+        o.model = Some(crate::serve::ModelSource::new(file.id.clone(), move || {
+            file.model(guard.clone())
+                .map(|m| Box::new(m) as Box<dyn crate::model::Model>)
+        }));
+    }
     if !(10..=60_000).contains(&a.heartbeat_ms) {
         return Err(usage(anyhow::anyhow!(
             "--heartbeat-ms {} must lie in [10, 60000]",

@@ -10,6 +10,7 @@
 //! that no model can hand a NaN, a missing value or a wrong count to the coordinator.
 
 pub mod command;
+pub mod file;
 
 use std::time::Duration;
 

@@ -224,6 +224,7 @@ mod tests {
                 lle: true,
                 spectrum: true,
                 max_in_flight: 2,
+                model: None,
             },
         })
     }

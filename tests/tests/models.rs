@@ -1,0 +1,218 @@
+//! Models besides the oscillator through the distributed evaluator (issue 25): spawned
+//! workers serving a Python model (`worker serve --model FILE`) over iceoryx2 give, point for
+//! point, the bits of the same function evaluated in-process; a model that reports errors,
+//! crashes and hangs on known points costs exactly those points, with their causes, and
+//! leaves no process behind; a worker serving another model is refused.
+
+use coordinator::dispatch::{Completion, DispatchConfig, Dispatcher, Job};
+use protocol::messages::{ModelId, Outcome, TaskErrorKind};
+use protocol::transport::Namespace;
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::{Duration, Instant};
+use stickslip_tests::{bin, Study};
+use worker::model::file::ModelFile;
+
+/// Branin's function with a fault plan keyed by the parameter `case`: case mod 100 in 0..10
+/// reports an error, 10..15 crashes (SIGSEGV), 15..17 hangs; the operations are those of
+/// [`branin`] in the same order, so that the values agree to the bit.
+const BRANIN_PY: &str = r#"
+import json, math, os, signal, sys, time
+def branin(x1, x2):
+    b = 5.1 / (4.0 * math.pi * math.pi)
+    c = 5.0 / math.pi
+    t = 1.0 / (8.0 * math.pi)
+    d = x2 - b * x1 * x1 + c * x1 - 6.0
+    return d * d + 10.0 * (1.0 - t) * math.cos(x1) + 10.0
+for line in sys.stdin:
+    req = json.loads(line)
+    p = req["params"]
+    k = int(p["case"]) % 100
+    print(f"case {int(p['case'])}", file=sys.stderr, flush=True)
+    if k < 10:
+        print(json.dumps({"id": req["id"], "error": f"case {int(p['case'])} refused"}), flush=True)
+        continue
+    if k < 15: os.kill(os.getpid(), signal.SIGSEGV)
+    if k < 17: time.sleep(600)
+    print(json.dumps({"id": req["id"], "outputs": {"f": branin(p["x1"], p["x2"])}}), flush=True)
+"#;
+
+const PROBLEM: &str = r#"
+[model]
+command = ["python3", "SCRIPT"]
+outputs = ["f"]
+[vary]
+x1 = [-5.0, 10.0]
+x2 = [0.0, 15.0]
+[fixed]
+case = 0
+"#;
+
+fn branin(x1: f64, x2: f64) -> f64 {
+    use std::f64::consts::PI;
+    let b = 5.1 / (4.0 * PI * PI);
+    let c = 5.0 / PI;
+    let t = 1.0 / (8.0 * PI);
+    let d = x2 - b * x1 * x1 + c * x1 - 6.0;
+    d * d + 10.0 * (1.0 - t) * x1.cos() + 10.0
+}
+
+/// The problem file and its model, with a script named after the study (so that a process
+/// listing finds this test's programs and no other's).
+fn model_file(study: &Study) -> (std::path::PathBuf, ModelFile, String) {
+    let dir = study.dir.path();
+    let script = format!("branin-{}.py", study.id);
+    std::fs::write(dir.join(&script), BRANIN_PY).unwrap();
+    let path = dir.join("branin.toml");
+    std::fs::write(&path, PROBLEM.replace("SCRIPT", &script)).unwrap();
+    let file = ModelFile::read(&path).unwrap().unwrap();
+    assert_eq!(file.spec.params, ["case", "x1", "x2"]);
+    (path, file, script)
+}
+
+/// Runs `points` (case, x1, x2) through `workers` spawned workers serving the model of
+/// `path` (as `id`); the completions by job id.
+fn evaluate(
+    study: &Study,
+    path: &Path,
+    id: &ModelId,
+    workers: usize,
+    points: &[[f64; 3]],
+) -> BTreeMap<u64, Completion> {
+    let ns = Namespace::new(&study.id, &study.root()).unwrap();
+    let mut cfg = DispatchConfig::new(workers, bin("worker"));
+    cfg.model = Some(id.clone());
+    cfg.worker_args = vec!["--model".into(), path.into()];
+    let mut d = Dispatcher::start(&ns, cfg).unwrap();
+    for (i, p) in points.iter().enumerate() {
+        d.submit(Job::model(
+            i as u64,
+            id.clone(),
+            p.to_vec(),
+            Duration::from_secs(2),
+        ));
+    }
+    let mut done = BTreeMap::new();
+    let start = Instant::now();
+    while done.len() < points.len() {
+        assert!(start.elapsed() < Duration::from_secs(240), "too slow");
+        for c in d.poll(Duration::from_millis(200)).unwrap() {
+            assert!(done.insert(c.id(), c).is_none(), "a job completed twice");
+        }
+    }
+    d.shutdown(Duration::from_secs(5));
+    done
+}
+
+#[test]
+fn a_python_model_over_the_bus_equals_the_function_in_process_and_fails_only_where_planned() {
+    let study = Study::new("mo");
+    let (path, file, script) = model_file(&study);
+    // 200 points: case = the index, x on a 20 × 10 lattice of the box.
+    let points: Vec<[f64; 3]> = (0..200)
+        .map(|i| {
+            let (a, b) = ((i % 20) as f64, (i / 20) as f64);
+            [i as f64, -5.0 + 15.0 * a / 19.0, 15.0 * b / 9.0]
+        })
+        .collect();
+    let done = evaluate(&study, &path, &file.id, 2, &points);
+    let mut failed = [0usize; 3];
+    for (i, p) in points.iter().enumerate() {
+        let Completion::Done { result } = &done[&(i as u64)] else {
+            panic!("point {i}: {:?}", done[&(i as u64)]);
+        };
+        match (i % 100, &result.outcome) {
+            (0..10, Outcome::Failed(e)) => {
+                assert_eq!(e.kind, TaskErrorKind::Model, "{i}: {e:?}");
+                assert!(e.message.contains(&format!("case {i} refused")), "{e:?}");
+                failed[0] += 1;
+            }
+            (10..15, Outcome::Failed(e)) => {
+                assert_eq!(e.kind, TaskErrorKind::Model, "{i}: {e:?}");
+                assert!(e.message.contains("signal 11"), "{i}: {}", e.message);
+                assert!(
+                    e.message.contains(&format!("case {i}")),
+                    "stderr tail: {}",
+                    e.message
+                );
+                failed[1] += 1;
+            }
+            (15..17, Outcome::Failed(e)) => {
+                assert_eq!(e.kind, TaskErrorKind::Timeout, "{i}: {e:?}");
+                assert!(e.message.contains("no answer within 2 s"), "{}", e.message);
+                failed[2] += 1;
+            }
+            (_, Outcome::Outputs(o)) if i % 100 >= 17 => {
+                let want = branin(p[1], p[2]);
+                assert_eq!(o.len(), 1);
+                assert_eq!(o[0].value.to_bits(), want.to_bits(), "point {i}");
+                assert_eq!(o[0].uncertainty, None);
+            }
+            (_, other) => panic!("point {i}: {other:?}"),
+        }
+    }
+    assert_eq!(failed, [20, 10, 4]);
+    // The programs went with their workers.
+    let marker = script;
+    let end = Instant::now() + Duration::from_secs(3);
+    while !processes_with(&marker).is_empty() {
+        assert!(
+            Instant::now() < end,
+            "model processes left: {:?}",
+            processes_with(&marker)
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn a_worker_serving_another_model_is_refused() {
+    let study = Study::new("mr");
+    let (path, file, _) = model_file(&study);
+    let other = ModelId {
+        name: file.id.name.clone(),
+        fingerprint: file.id.fingerprint ^ 1,
+    };
+    let ns = Namespace::new(&study.id, &study.root()).unwrap();
+    let mut cfg = DispatchConfig::new(1, bin("worker"));
+    cfg.model = Some(other.clone());
+    cfg.worker_args = vec!["--model".into(), path.into()];
+    let mut d = Dispatcher::start(&ns, cfg).unwrap();
+    d.submit(Job::model(
+        0,
+        other,
+        vec![50.0, 1.0, 2.0],
+        Duration::from_secs(2),
+    ));
+    // Refused at its hello and asked to leave; respawned, refused again, until the
+    // dispatcher calls it a crash loop.
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs(3) {
+        match d.poll(Duration::from_millis(200)) {
+            Ok(done) => assert!(done.is_empty(), "{done:?}"),
+            Err(e) => {
+                assert!(e.to_string().contains("worker"), "{e}");
+                break;
+            }
+        }
+        assert_eq!(d.live_workers(), 0, "a misfit was admitted");
+    }
+    assert!(d.rejected_frames() > 0);
+    d.shutdown(Duration::from_secs(2));
+}
+
+/// Processes whose command line holds `marker`.
+fn processes_with(marker: &str) -> Vec<u32> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        if let Ok(cmd) = std::fs::read(e.path().join("cmdline")) {
+            if pid != std::process::id() && String::from_utf8_lossy(&cmd).contains(marker) {
+                out.push(pid);
+            }
+        }
+    }
+    out
+}

@@ -1,0 +1,360 @@
+//! A model described in a file: the `[model]` table of a problem file (README, "Your own
+//! simulator"), with the parameter names from its `[vary]` and `[fixed]` tables, read the same
+//! way by the coordinator and by `worker serve --model FILE`, so that both compute the same
+//! identity ([`ModelFile::id`]).
+//!
+//! ```toml
+//! [model]
+//! command = ["python3", "branin.py"]   # run in the directory of this file
+//! outputs = ["f"]
+//! protocol = "persistent"              # default; or "one-shot"
+//! # input_file = "params.json"         # one-shot: the request in this file, not on stdin
+//! # results_file = "results.json"      # one-shot: the response in this file, not on stdout
+//! # params = ["x1", "x2"]              # the order of the vector [default: the names of
+//! #                                    # [vary] and [fixed], sorted]
+//! # name = "branin"                    # [default: the file's stem]
+//! # version = "2"                      # the identity then uses it instead of the content
+//! #                                    # of the files the command names
+//! [vary]
+//! x1 = [-5.0, 10.0]
+//! x2 = [0.0, 15.0]
+//! ```
+
+use super::command::{CommandModel, CommandOptions, Input, Protocol, Response};
+use super::Spec;
+use protocol::messages::ModelId;
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A model file that cannot be used.
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: {detail}")]
+pub struct ModelFileError {
+    /// The file.
+    pub path: PathBuf,
+    /// What is wrong.
+    pub detail: String,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawModel {
+    command: Vec<String>,
+    outputs: Vec<String>,
+    protocol: Option<String>,
+    input_file: Option<String>,
+    results_file: Option<String>,
+    params: Option<Vec<String>>,
+    name: Option<String>,
+    version: Option<String>,
+}
+
+/// The tables of a problem file this module reads; the others are the coordinator's.
+#[derive(Debug, Deserialize)]
+struct RawFile {
+    model: Option<RawModel>,
+    vary: Option<BTreeMap<String, toml::Value>>,
+    fixed: Option<BTreeMap<String, toml::Value>>,
+}
+
+/// A model of a file: its declaration, how to run it, and its identity.
+#[derive(Debug, Clone)]
+pub struct ModelFile {
+    /// Names of parameters and outputs.
+    pub spec: Spec,
+    /// How the program is run (without a guard: the worker adds its own).
+    pub options: CommandOptions,
+    /// The identity tasks carry: name and fingerprint.
+    pub id: ModelId,
+    /// The box of the file's `[vary]`: (name, lower, upper), sorted by name.
+    pub vary: Vec<(String, f64, f64)>,
+    /// The values of its `[fixed]`, sorted by name.
+    pub fixed: Vec<(String, f64)>,
+}
+
+impl ModelFile {
+    /// Reads the `[model]` table of `path`; `Ok(None)` if the file has none (an oscillator
+    /// problem).
+    pub fn read(path: &Path) -> Result<Option<Self>, ModelFileError> {
+        let err = |detail: String| ModelFileError {
+            path: path.to_path_buf(),
+            detail,
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
+        let raw: RawFile = toml::from_str(&text).map_err(|e| err(e.to_string()))?;
+        let Some(m) = raw.model else {
+            return Ok(None);
+        };
+        let number = |table: &str, k: &str, v: &toml::Value| -> Result<f64, ModelFileError> {
+            match v {
+                toml::Value::Float(f) => Ok(*f),
+                toml::Value::Integer(i) => Ok(*i as f64),
+                other => Err(err(format!("[{table}] {k} = {other}: not a number"))),
+            }
+        };
+        let mut vary = Vec::new();
+        for (k, v) in raw.vary.iter().flatten() {
+            let pair = match v.as_array().map(Vec::as_slice) {
+                Some([a, b]) => (number("vary", k, a)?, number("vary", k, b)?),
+                _ => return Err(err(format!("[vary] {k} = {v}: expected [lower, upper]"))),
+            };
+            if !(pair.0.is_finite() && pair.1.is_finite() && pair.0 < pair.1) {
+                return Err(err(format!(
+                    "[vary] {k} = [{}, {}]: the bounds must be finite with lower < upper",
+                    pair.0, pair.1
+                )));
+            }
+            vary.push((k.clone(), pair.0, pair.1));
+        }
+        let mut fixed = Vec::new();
+        for (k, v) in raw.fixed.iter().flatten() {
+            let x = number("fixed", k, v)?;
+            if !x.is_finite() {
+                return Err(err(format!("[fixed] {k} = {x} is not finite")));
+            }
+            if vary.iter().any(|(n, ..)| n == k) {
+                return Err(err(format!("{k} is both in [vary] and in [fixed]")));
+            }
+            fixed.push((k.clone(), x));
+        }
+        let dir = path
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        let dir = std::fs::canonicalize(dir).map_err(|e| err(format!("{}: {e}", dir.display())))?;
+        let params: Vec<String> = match &m.params {
+            Some(p) => p.clone(),
+            None => raw
+                .vary
+                .iter()
+                .chain(raw.fixed.iter())
+                .flat_map(|t| t.keys().cloned())
+                .collect::<std::collections::BTreeSet<_>>()
+                .into_iter()
+                .collect(),
+        };
+        let name = match &m.name {
+            Some(n) => n.clone(),
+            None => path
+                .file_stem()
+                .map(|s| s.to_string_lossy().replace(' ', "_"))
+                .unwrap_or_else(|| "model".into()),
+        };
+        fn refs(v: &[String]) -> Vec<&str> {
+            v.iter().map(String::as_str).collect()
+        }
+        let spec = Spec::new(&name, &refs(&params), &refs(&m.outputs))
+            .map_err(|e| err(format!("[model]: {e}")))?;
+        let given: Vec<&str> = vary
+            .iter()
+            .map(|v| v.0.as_str())
+            .chain(fixed.iter().map(|f| f.0.as_str()))
+            .collect();
+        if let Some(p) = spec.params.iter().find(|p| !given.contains(&p.as_str())) {
+            return Err(err(format!(
+                "parameter {p} of the model is neither in [vary] nor in [fixed]"
+            )));
+        }
+        if let Some(g) = given.iter().find(|g| !spec.params.iter().any(|p| p == *g)) {
+            return Err(err(format!(
+                "{g} is not a parameter of the model ([model] params lists {})",
+                spec.params.join(", ")
+            )));
+        }
+        let protocol = match m.protocol.as_deref().unwrap_or("persistent") {
+            "persistent" => {
+                if m.input_file.is_some() || m.results_file.is_some() {
+                    return Err(err(
+                        "[model]: input_file and results_file are for protocol = \"one-shot\""
+                            .into(),
+                    ));
+                }
+                Protocol::Persistent
+            }
+            "one-shot" => Protocol::OneShot {
+                input: m.input_file.clone().map_or(Input::Stdin, Input::File),
+                response: m
+                    .results_file
+                    .clone()
+                    .map_or(Response::Stdout, Response::File),
+            },
+            other => {
+                return Err(err(format!(
+                    "[model] protocol = {other:?}: expected \"persistent\" or \"one-shot\""
+                )))
+            }
+        };
+        if m.command.is_empty() || m.command[0].is_empty() {
+            return Err(err("[model] command is empty".into()));
+        }
+        let options = CommandOptions {
+            argv: m.command.clone(),
+            protocol,
+            dir: dir.clone(),
+            guard: None,
+        };
+        // Checks the file names of a one-shot protocol.
+        CommandModel::new(spec.clone(), options.clone())
+            .map_err(|e| err(format!("[model]: {e}")))?;
+        let fingerprint = fingerprint(&spec, &m, &dir);
+        Ok(Some(Self {
+            id: ModelId {
+                name: spec.name.clone(),
+                fingerprint,
+            },
+            spec,
+            options,
+            vary,
+            fixed,
+        }))
+    }
+
+    /// The model, run under `guard` (the worker binary; `None`: unguarded).
+    pub fn model(&self, guard: Option<PathBuf>) -> Result<CommandModel, String> {
+        let mut options = self.options.clone();
+        options.guard = guard;
+        CommandModel::new(self.spec.clone(), options)
+    }
+}
+
+/// FNV-1a 64 over the declaration: name, parameters, outputs, protocol and command line, and
+/// either the user's version string or the content of every command argument that names a
+/// file (relative to the model's directory): a changed script is another model.
+fn fingerprint(spec: &Spec, m: &RawModel, dir: &Path) -> u64 {
+    let mut text = String::new();
+    let mut add = |s: &str| {
+        text.push_str(s);
+        text.push('\0');
+    };
+    add("stickslip-model-1");
+    add(&spec.name);
+    spec.params.iter().for_each(|p| add(p));
+    add("|");
+    spec.outputs.iter().for_each(|o| add(o));
+    add("|");
+    add(m.protocol.as_deref().unwrap_or("persistent"));
+    add(m.input_file.as_deref().unwrap_or(""));
+    add(m.results_file.as_deref().unwrap_or(""));
+    m.command.iter().for_each(|a| add(a));
+    let mut h = fnv1a(text.as_bytes(), FNV_OFFSET);
+    match &m.version {
+        Some(v) => h = fnv1a(format!("version\0{v}").as_bytes(), h),
+        None => {
+            for a in &m.command {
+                let p = dir.join(a);
+                if let Ok(bytes) = std::fs::read(&p).map_err(|_| ()).and_then(|b| {
+                    if p.is_file() {
+                        Ok(b)
+                    } else {
+                        Err(())
+                    }
+                }) {
+                    h = fnv1a(a.as_bytes(), h);
+                    h = fnv1a(&bytes, h);
+                }
+            }
+        }
+    }
+    h
+}
+
+const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+
+fn fnv1a(bytes: &[u8], mut h: u64) -> u64 {
+    for b in bytes {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn file(dir: &Path, name: &str, text: &str) -> PathBuf {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    const BRANIN: &str = r#"
+[model]
+command = ["python3", "branin.py"]
+outputs = ["f"]
+[vary]
+x2 = [0.0, 15.0]
+x1 = [-5.0, 10.0]
+"#;
+
+    #[test]
+    fn a_model_table_is_read_and_its_identity_follows_its_files() {
+        let d = tempfile::tempdir().unwrap();
+        file(d.path(), "branin.py", "print(1)\n");
+        let p = file(d.path(), "branin.toml", BRANIN);
+        let m = ModelFile::read(&p).unwrap().unwrap();
+        assert_eq!(m.spec.name, "branin");
+        assert_eq!(m.spec.params, ["x1", "x2"], "sorted");
+        assert_eq!(m.spec.outputs, ["f"]);
+        assert_eq!(
+            m.vary,
+            [
+                ("x1".to_string(), -5.0, 10.0),
+                ("x2".to_string(), 0.0, 15.0)
+            ]
+        );
+        assert!(m.fixed.is_empty());
+        assert_eq!(m.options.protocol, Protocol::Persistent);
+        assert_eq!(m.id, ModelFile::read(&p).unwrap().unwrap().id, "stable");
+        // Another script is another model; a version string pins the identity instead.
+        file(d.path(), "branin.py", "print(2)\n");
+        let changed = ModelFile::read(&p).unwrap().unwrap();
+        assert_ne!(m.id.fingerprint, changed.id.fingerprint);
+        let pinned = BRANIN.replace("outputs = [\"f\"]", "outputs = [\"f\"]\nversion = \"1\"");
+        let p = file(d.path(), "branin.toml", &pinned);
+        let a = ModelFile::read(&p).unwrap().unwrap().id;
+        file(d.path(), "branin.py", "print(3)\n");
+        assert_eq!(a, ModelFile::read(&p).unwrap().unwrap().id);
+    }
+
+    #[test]
+    fn files_without_a_model_or_with_a_bad_one() {
+        let d = tempfile::tempdir().unwrap();
+        let p = file(d.path(), "osc.toml", "preset = \"P1\"\n");
+        assert!(ModelFile::read(&p).unwrap().is_none());
+        for (text, want) in [
+            ("[model]\ncommand = []\noutputs = [\"f\"]\n[vary]\nx = [0, 1]\n", "command is empty"),
+            ("[model]\ncommand = [\"a\"]\noutputs = []\n[vary]\nx = [0, 1]\n", "outputs"),
+            ("[model]\ncommand = [\"a\"]\noutputs = [\"f\"]\n", "parameter"),
+            (
+                "[model]\ncommand = [\"a\"]\noutputs = [\"f\"]\nprotocol = \"x\"\n[vary]\nx = [0, 1]\n",
+                "expected \"persistent\" or \"one-shot\"",
+            ),
+            (
+                "[model]\ncommand = [\"a\"]\noutputs = [\"f\"]\ninput_file = \"p\"\n[vary]\nx = [0, 1]\n",
+                "are for protocol",
+            ),
+            (
+                "[model]\ncommand = [\"a\"]\noutputs = [\"f\"]\nprotocol = \"one-shot\"\ninput_file = \"../p\"\n[vary]\nx = [0, 1]\n",
+                "plain file name",
+            ),
+            ("[model]\ncommand = [\"a\"]\noutputs = [\"f\"]\nbogus = 1\n", "unknown field"),
+            (
+                "[model]\ncommand = [\"a\"]\noutputs = [\"f\"]\nparams = [\"x\", \"y\"]\n[vary]\nx = [0, 1]\n",
+                "y of the model is neither",
+            ),
+            (
+                "[model]\ncommand = [\"a\"]\noutputs = [\"f\"]\nparams = [\"x\"]\n[vary]\nx = [0, 1]\n[fixed]\nz = 1\n",
+                "z is not a parameter",
+            ),
+            ("[model]\ncommand = [\"a\"]\noutputs = [\"f\"]\n[vary]\nx = [1, 0]\n", "lower < upper"),
+            ("[model]\ncommand = [\"a\"]\noutputs = [\"f\"]\n[vary]\nx = [0, 1, 2]\n", "expected [lower, upper]"),
+            ("[model]\ncommand = [\"a\"]\noutputs = [\"f\"]\n[vary]\nx = [0, 1]\n[fixed]\nx = 1\n", "both in"),
+        ] {
+            let p = file(d.path(), "m.toml", text);
+            let e = ModelFile::read(&p).unwrap_err().to_string();
+            assert!(e.contains(want), "{text}: {e}");
+        }
+    }
+}
