@@ -480,6 +480,26 @@ def grid_cases() -> None:
         kw.setdefault("no_files", GRID_OUT)
         add(f"grid-{tag}", [*base, *args], cause=cause, iox=True, **kw)
 
+    # --model: the problem file of a model of one's own (issue 25)
+    mtab = '[model]\ncommand = ["python3", "m.py"]\noutputs = ["f"]\n'
+    for tag, text, cause in [
+        ("no-model-table", 'preset = "P1"\n', ("[model]",)),
+        ("empty-command", '[model]\ncommand = []\noutputs = ["f"]\n[vary]\nx = [0, 1]\n', ("command",)),
+        ("no-outputs", '[model]\ncommand = ["a"]\noutputs = []\n[vary]\nx = [0, 1]\n', ("output",)),
+        ("bad-bounds", mtab + "[vary]\nx = [1, 0]\n", ("lower < upper",)),
+        ("bad-protocol", mtab + 'protocol = "sometimes"\n[vary]\nx = [0, 1]\n', ("persistent",)),
+        ("param-uncovered", mtab + 'params = ["x", "y"]\n[vary]\nx = [0, 1]\n', ("y",)),
+        ("unknown-key", mtab + "colour = 1\n[vary]\nx = [0, 1]\n", ("colour",)),
+        ("output-named-status", '[model]\ncommand = ["a"]\noutputs = ["status"]\n[vary]\nx = [0, 1]\n',
+         ("status",)),
+    ]:
+        g(f"model-{tag}", ["--model", "m.toml", "--n", "2"], cause, setup=files(m_dot_toml=text))
+    g("model-missing-file", ["--model", "nope.toml", "--n", "2"], ("nope.toml",))
+    g("model-with-set", ["--model", "m.toml", "--set", "K1=0.5", "--n", "2"], ("--set",),
+      setup=files(m_dot_toml=mtab + "[vary]\nx = [0, 1]\n"))
+    g("model-with-vary", ["--model", "m.toml", "--vary", "x=0:1"], ("--vary", "--model"),
+      setup=files(m_dot_toml=mtab + "[vary]\nx = [0, 1]\n"))
+
     # --vary: syntax, bounds, names (the K2 range and the cheap settings stay as in `box`)
     rest = ["--vary", "K2=0:0.6", "--n", "2", "--no-lle"]
     # The cause is the parameter or the --vary flag.

@@ -216,3 +216,128 @@ fn processes_with(marker: &str) -> Vec<u32> {
     }
     out
 }
+
+/// A clean persistent Branin (no faults) in `dir`, as `branin.py`, with its problem file;
+/// points with x1 > 9.5 are refused by the model.
+fn clean_model(dir: &Path) -> std::path::PathBuf {
+    std::fs::write(
+        dir.join("branin.py"),
+        r#"
+import json, math, sys
+def branin(x1, x2):
+    b = 5.1 / (4.0 * math.pi * math.pi)
+    c = 5.0 / math.pi
+    t = 1.0 / (8.0 * math.pi)
+    d = x2 - b * x1 * x1 + c * x1 - 6.0
+    return d * d + 10.0 * (1.0 - t) * math.cos(x1) + 10.0
+for line in sys.stdin:
+    req = json.loads(line)
+    x1, x2 = req["params"]["x1"], req["params"]["x2"]
+    if x1 > 9.5:
+        print(json.dumps({"id": req["id"], "error": "x1 beyond 9.5"}), flush=True)
+        continue
+    out = {"f": branin(x1, x2), "g": {"value": x1 * x2, "uncertainty": 0.125}}
+    print(json.dumps({"id": req["id"], "outputs": out}), flush=True)
+"#,
+    )
+    .unwrap();
+    let path = dir.join("branin.toml");
+    std::fs::write(
+        &path,
+        "[model]\ncommand = [\"python3\", \"branin.py\"]\noutputs = [\"f\", \"g\"]\n\
+         [vary]\nx1 = [-5.0, 10.0]\nx2 = [0.0, 15.0]\n",
+    )
+    .unwrap();
+    path
+}
+
+fn grid(study: &Study, args: &[&str]) -> (std::process::ExitStatus, String) {
+    let out = stickslip_tests::coordinator(study, &["grid"])
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status,
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// `coordinator grid --model`: a model's grid over the workers, every value the bits of the
+/// function in-process, failures as rows with their cause; a rerun skips what is done, a
+/// changed script is another model (refused), and two shards merge into the same rows.
+#[test]
+fn a_grid_over_a_python_model_resumes_shards_and_refuses_a_changed_script() {
+    let study = Study::new("mg");
+    let problem = clean_model(study.dir.path());
+    let problem = problem.display().to_string();
+    let out = study.path("out.csv");
+    let out_s = out.display().to_string();
+    let (status, err) = grid(&study, &["--model", &problem, "--n", "40", "-o", &out_s]);
+    assert!(status.success(), "{err}");
+    let rows = stickslip_tests::read_csv(&out);
+    assert_eq!(rows.len(), 40);
+    for r in &rows {
+        let (x1, x2): (f64, f64) = (r["x1"].parse().unwrap(), r["x2"].parse().unwrap());
+        if x1 > 9.5 {
+            assert_eq!(r["status"], "failed", "{r:?}");
+            assert!(r["error"].contains("x1 beyond 9.5"), "{r:?}");
+            continue;
+        }
+        assert_eq!(r["status"], "ok", "{r:?}");
+        let f: f64 = r["f"].parse().unwrap();
+        assert_eq!(f.to_bits(), branin(x1, x2).to_bits(), "{r:?}");
+        assert_eq!(r["f_uncertainty"], "");
+        assert_eq!(r["g"].parse::<f64>().unwrap(), x1 * x2);
+        assert_eq!(r["g_uncertainty"], "0.125");
+    }
+    let (status, err) = grid(&study, &["--model", &problem, "--n", "40", "-o", &out_s]);
+    assert!(status.success(), "{err}");
+    assert!(err.contains("40 already done"), "{err}");
+    // Two shards and a merge give the same rows (values, status, error) as the whole grid.
+    let mut shards = Vec::new();
+    for k in ["1/2", "2/2"] {
+        let s = study.path(&format!("s{}.csv", &k[..1]));
+        let s_s = s.display().to_string();
+        let (status, err) = grid(
+            &study,
+            &["--model", &problem, "--n", "40", "--shard", k, "-o", &s_s],
+        );
+        assert!(status.success(), "{err}");
+        shards.push(s_s);
+    }
+    let merged = study.path("merged.csv").display().to_string();
+    let mut args = vec!["merge", "-o", &merged];
+    args.extend(shards.iter().map(String::as_str));
+    let m = stickslip_tests::run("coordinator", &args);
+    assert!(m.status.success(), "{}", String::from_utf8_lossy(&m.stderr));
+    let key = |r: &stickslip_tests::Row| {
+        [
+            "id",
+            "x1",
+            "x2",
+            "status",
+            "f",
+            "g",
+            "g_uncertainty",
+            "error",
+        ]
+        .map(|c| r[c].clone())
+    };
+    let whole: Vec<_> = rows.iter().map(key).collect();
+    let mut parts: Vec<_> = stickslip_tests::read_csv(std::path::Path::new(&merged))
+        .iter()
+        .map(key)
+        .collect();
+    let mut whole_sorted = whole.clone();
+    whole_sorted.sort();
+    parts.sort();
+    assert_eq!(parts, whole_sorted);
+    // The script changes: another model, refused for this output.
+    let script = study.dir.path().join("branin.py");
+    let mut text = std::fs::read_to_string(&script).unwrap();
+    text.push_str("# edited\n");
+    std::fs::write(&script, text).unwrap();
+    let (status, err) = grid(&study, &["--model", &problem, "--n", "40", "-o", &out_s]);
+    assert_eq!(status.code(), Some(2), "{err}");
+    assert!(err.contains("model.fingerprint"), "{err}");
+}

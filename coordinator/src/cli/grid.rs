@@ -21,6 +21,12 @@ pub struct GridArgs {
     /// Points to evaluate: a CSV whose header names the parameters that vary.
     #[arg(long, conflicts_with_all = ["vary"])]
     points: Option<PathBuf>,
+    /// Evaluate the model of this problem file (its `[model]` table: README, "Your own
+    /// simulator") instead of the oscillator, over the box of its `[vary]` (or at --points),
+    /// its `[fixed]` values held; spawned workers serve it with `worker serve --model FILE`,
+    /// and remote ones must too.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["vary"])]
+    model: Option<PathBuf>,
     /// A parameter that varies over [LO, HI], e.g. `--vary K1=0.5:1.0 --vary K2=0:0.6`.
     #[arg(long, value_name = "NAME=LO:HI")]
     vary: Vec<String>,
@@ -100,9 +106,6 @@ pub(super) fn parse_vary(s: &str) -> anyhow::Result<(ParamName, f64, f64)> {
 }
 
 pub(super) fn grid(a: GridArgs) -> Result<(), CliError> {
-    let base = dynamics::params::RawParams::from_assignments(&a.params.set).map_err(usage)?;
-    base.check().map_err(usage)?;
-    let settings = worker::cli::eval_settings(&a.solver, &a.sticking, &a.lyapunov)?;
     if let Some(points) = &a.points {
         let same = match (std::fs::canonicalize(points), std::fs::canonicalize(&a.out)) {
             (Ok(p), Ok(o)) => p == o,
@@ -115,6 +118,16 @@ pub(super) fn grid(a: GridArgs) -> Result<(), CliError> {
             )));
         }
     }
+    let design = match a.design {
+        DesignArg::Tplhd => Design::Tplhd,
+        DesignArg::Regular => Design::Regular,
+    };
+    if let Some(path) = &a.model {
+        return model_grid(&a, path, design);
+    }
+    let base = dynamics::params::RawParams::from_assignments(&a.params.set).map_err(usage)?;
+    base.check().map_err(usage)?;
+    let settings = worker::cli::eval_settings(&a.solver, &a.sticking, &a.lyapunov)?;
     let plan = match &a.points {
         Some(path) => GridPlan::from_csv(path, &base, settings),
         None => {
@@ -124,24 +137,16 @@ pub(super) fn grid(a: GridArgs) -> Result<(), CliError> {
                 .map(|v| parse_vary(v))
                 .collect::<anyhow::Result<Vec<_>>>()
                 .map_err(usage)?;
-            let design = match a.design {
-                DesignArg::Tplhd => Design::Tplhd,
-                DesignArg::Regular => Design::Regular,
-            };
             GridPlan::from_box(&vary, design, a.n, &base, settings)
         }
     }
     .map_err(usage)?;
-    let plan = match &a.shard {
-        Some(s) => plan
-            .with_shard(crate::grid::Shard::parse(s).map_err(|e| usage(anyhow!("--shard: {e}")))?),
-        None => plan,
-    };
+    let plan = with_shard(plan, a.shard.as_deref())?;
     // A parameter both fixed by --set and varied would silently lose one of the two.
     for s in &a.params.set {
         let name = s.split_once('=').map_or(s.as_str(), |(n, _)| n).trim();
         if let Ok(n) = name.parse::<ParamName>() {
-            if plan.names.contains(&n) {
+            if plan.names.iter().any(|v| v == n.as_str()) {
                 return Err(usage(anyhow!(
                     "parameter {n} is both set (--set {s}) and varied ({}); give it once",
                     if a.points.is_some() {
@@ -154,15 +159,54 @@ pub(super) fn grid(a: GridArgs) -> Result<(), CliError> {
         }
     }
     let (cfg, wait) = a.run.dispatch_config()?;
+    run_plan(&a, &plan, cfg, wait)
+}
+
+fn with_shard(plan: GridPlan, shard: Option<&str>) -> Result<GridPlan, CliError> {
+    Ok(match shard {
+        Some(s) => plan
+            .with_shard(crate::grid::Shard::parse(s).map_err(|e| usage(anyhow!("--shard: {e}")))?),
+        None => plan,
+    })
+}
+
+/// `grid --model FILE`: the points of the model's box (or of --points) over workers that
+/// serve it.
+fn model_grid(a: &GridArgs, path: &std::path::Path, design: Design) -> Result<(), CliError> {
+    // The oscillator's own arguments have no meaning for another model: refuse them rather
+    // than ignore them.
+    if !a.params.set.is_empty() {
+        return Err(usage(anyhow!(
+            "--set fixes an oscillator parameter; a model's fixed values are its file's [fixed]"
+        )));
+    }
+    let file = worker::model::file::ModelFile::read(path)
+        .map_err(usage)?
+        .ok_or_else(|| usage(anyhow!("{} has no [model] table", path.display())))?;
+    let plan = match &a.points {
+        Some(points) => GridPlan::for_model_from_csv(&file, points),
+        None => GridPlan::for_model(&file, design, a.n),
+    }
+    .map_err(usage)?;
+    let plan = with_shard(plan, a.shard.as_deref())?;
+    let (mut cfg, wait) = a.run.dispatch_config()?;
+    let canonical = std::fs::canonicalize(path).map_err(run_err)?;
+    cfg.model = Some(file.id.clone());
+    cfg.worker_args = vec!["--model".into(), canonical.into()];
+    run_plan(a, &plan, cfg, wait)
+}
+
+fn run_plan(
+    a: &GridArgs,
+    plan: &GridPlan,
+    cfg: crate::dispatch::DispatchConfig,
+    wait: Duration,
+) -> Result<(), CliError> {
     let ns = a.run.namespace()?;
-    tracing::info!(
-        study = ns.study(),
-        points = plan.points.len(),
-        "grid starts"
-    );
-    let mut progress = progress_for(a.run.quiet, plan.points.len());
+    tracing::info!(study = ns.study(), points = plan.len(), "grid starts");
+    let mut progress = progress_for(a.run.quiet, plan.len());
     let summary = crate::grid::run_grid_with(
-        &plan,
+        plan,
         &a.out,
         &ns,
         cfg,

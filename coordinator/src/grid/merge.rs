@@ -178,11 +178,11 @@ pub fn merge(shards: &[PathBuf], out: &Path) -> Result<MergeSummary, GridError> 
         .skip(1)
         .take_while(|c| *c != "status")
         .collect();
-    let lle = !first.settings["settings"]["lyapunov"].is_null();
+    let columns = super::results::Columns::of_record(&first.settings);
     for f in &files {
         for (id, line) in &f.rows {
             let cells: Vec<&str> = line.split(',').collect();
-            super::results::check_result_cells(&cells, names.len(), lle)
+            super::results::check_result_cells(&cells, names.len(), &columns)
                 .map_err(|e| err(format!("{}: id {id}: {e}", f.path.display())))?;
         }
     }

@@ -56,7 +56,7 @@ pub enum GridError {
     },
     /// The same parameter is given twice.
     #[error("parameter {0} is given twice; give each varying parameter once")]
-    Duplicate(ParamName),
+    Duplicate(String),
     /// Another process writes the same output.
     #[error(transparent)]
     Locked(#[from] crate::lock::LockError),
@@ -108,6 +108,9 @@ pub enum GridError {
     /// Dispatch failed.
     #[error(transparent)]
     Dispatch(#[from] DispatchError),
+    /// The points do not fit the model.
+    #[error("{0}")]
+    Model(String),
     /// Shards that cannot be merged.
     #[error("merge: {0}")]
     Merge(String),
@@ -132,15 +135,32 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> GridError + '_ {
 #[derive(Debug, Clone, PartialEq)]
 pub struct GridPlan {
     /// The parameters that vary (the CSV's leading columns).
-    pub names: Vec<ParamName>,
+    pub names: Vec<String>,
     /// Their values per point.
     pub values: Vec<Vec<f64>>,
-    /// Full parameter sets, validated.
-    pub points: Vec<Params>,
-    /// Evaluation settings, validated.
-    pub settings: EvalSettings,
+    /// The model evaluated at the points.
+    pub subject: Subject,
     /// The share of the points this run evaluates (`None`: all).
     pub shard: Option<Shard>,
+}
+
+/// The model a grid evaluates.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Subject {
+    /// The oscillator.
+    Oscillator {
+        /// Full parameter sets, validated.
+        points: Vec<Params>,
+        /// Evaluation settings, validated.
+        settings: EvalSettings,
+    },
+    /// A model of a problem file (`grid --model FILE`).
+    Model {
+        /// The model.
+        model: Box<worker::model::file::ModelFile>,
+        /// Every point's full parameter vector, in the model's order.
+        vectors: Vec<Vec<f64>>,
+    },
 }
 
 /// Shard `index` of `count` (1-based, `K/N` on the command line): the points whose id `i`
@@ -190,7 +210,212 @@ pub enum Design {
     Regular,
 }
 
+/// The first name given twice.
+fn duplicate<T: PartialEq + ToString>(names: &[T]) -> Result<(), GridError> {
+    match names
+        .iter()
+        .enumerate()
+        .find(|(i, n)| names[..*i].contains(n))
+    {
+        Some((_, n)) => Err(GridError::Duplicate(n.to_string())),
+        None => Ok(()),
+    }
+}
+
+/// The points of `design` with `n` over the box `lower`..`upper`.
+fn box_values(
+    lower: &[f64],
+    upper: &[f64],
+    design: Design,
+    n: usize,
+) -> Result<Vec<Vec<f64>>, GridError> {
+    if lower
+        .iter()
+        .zip(upper)
+        .any(|(lo, hi)| !(lo.is_finite() && hi.is_finite() && lo < hi))
+    {
+        return Err(GridError::Invalid(
+            "bounds must be finite with LO < HI in every --vary",
+        ));
+    }
+    Ok(match design {
+        Design::Tplhd => tplhd(n, lower, upper)?,
+        Design::Regular => {
+            if n < 2 {
+                return Err(GridError::Invalid("a regular grid needs --n >= 2 levels"));
+            }
+            let d = lower.len();
+            let total = n
+                .checked_pow(d as u32)
+                .filter(|t| *t <= 10_000_000)
+                .ok_or(GridError::Invalid("regular grid too large"))?;
+            (0..total)
+                .map(|mut k| {
+                    (0..d)
+                        .map(|j| {
+                            let i = k % n;
+                            k /= n;
+                            lower[j] + (upper[j] - lower[j]) * i as f64 / (n - 1) as f64
+                        })
+                        .collect()
+                })
+                .collect()
+        }
+    })
+}
+
+/// The header names and value rows of a points CSV.
+fn read_points(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>), GridError> {
+    let text = std::fs::read_to_string(path).map_err(io(path))?;
+    let csv = |line: usize, detail: String| GridError::Csv {
+        path: path.to_path_buf(),
+        line,
+        detail,
+    };
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let Some((_, header)) = lines.next() else {
+        return Err(csv(
+            1,
+            "empty file: expected a header of parameter names".into(),
+        ));
+    };
+    let names: Vec<String> = header.split(',').map(|h| h.trim().to_owned()).collect();
+    let mut values = Vec::new();
+    for (i, line) in lines {
+        let row = line
+            .split(',')
+            .map(|c| c.trim().parse::<f64>())
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| csv(i + 1, format!("not a number: {e}")))?;
+        if row.len() != names.len() {
+            return Err(csv(
+                i + 1,
+                format!("{} values for {} columns", row.len(), names.len()),
+            ));
+        }
+        values.push(row);
+    }
+    Ok((names, values))
+}
+
 impl GridPlan {
+    /// Points of the model of a problem file: `values` of the parameters `names` (a subset
+    /// of the model's), the others from its `[fixed]`.
+    fn build_model(
+        model: &worker::model::file::ModelFile,
+        names: Vec<String>,
+        values: Vec<Vec<f64>>,
+    ) -> Result<Self, GridError> {
+        if values.is_empty() {
+            return Err(GridError::Invalid("no points"));
+        }
+        duplicate(&names)?;
+        let spec = &model.spec;
+        if let Some(n) = names.iter().find(|n| !spec.params.contains(n)) {
+            return Err(GridError::Model(format!(
+                "{n} is not a parameter of model {} ({})",
+                spec.name,
+                spec.params.join(", ")
+            )));
+        }
+        let mut slots = Vec::with_capacity(spec.params.len());
+        for p in &spec.params {
+            slots.push(match names.iter().position(|n| n == p) {
+                Some(j) => Ok(j),
+                None => match model.fixed.iter().find(|(n, _)| n == p) {
+                    Some((_, v)) => Err(*v),
+                    None => {
+                        return Err(GridError::Model(format!(
+                            "parameter {p} of model {} is neither varied nor in [fixed]",
+                            spec.name
+                        )))
+                    }
+                },
+            });
+        }
+        let vectors = values
+            .iter()
+            .map(|v| {
+                slots
+                    .iter()
+                    .map(|s| match s {
+                        Ok(j) => v[*j],
+                        Err(fixed) => *fixed,
+                    })
+                    .collect()
+            })
+            .collect();
+        let plan = Self {
+            names,
+            values,
+            subject: Subject::Model {
+                model: Box::new(model.clone()),
+                vectors,
+            },
+            shard: None,
+        };
+        let columns = plan.columns();
+        if let Some((_, c)) = columns
+            .iter()
+            .enumerate()
+            .find(|(i, c)| columns[..*i].contains(c))
+        {
+            return Err(GridError::Model(format!(
+                "column {c} would appear twice in the output: name no parameter or output of \
+                 the model id, status, attempts, worker, seconds, error or OUTPUT_uncertainty"
+            )));
+        }
+        Ok(plan)
+    }
+
+    /// A design over the box of the model's `[vary]`.
+    pub fn for_model(
+        model: &worker::model::file::ModelFile,
+        design: Design,
+        n: usize,
+    ) -> Result<Self, GridError> {
+        if model.vary.is_empty() {
+            return Err(GridError::Invalid(
+                "the model's file has no [vary] table: give --points",
+            ));
+        }
+        let lower: Vec<f64> = model.vary.iter().map(|v| v.1).collect();
+        let upper: Vec<f64> = model.vary.iter().map(|v| v.2).collect();
+        let values = box_values(&lower, &upper, design, n)?;
+        let names = model.vary.iter().map(|v| v.0.clone()).collect();
+        Self::build_model(model, names, values)
+    }
+
+    /// Points of the model from a CSV file whose header names some of its parameters.
+    pub fn for_model_from_csv(
+        model: &worker::model::file::ModelFile,
+        path: &Path,
+    ) -> Result<Self, GridError> {
+        let (names, values) = read_points(path)?;
+        Self::build_model(model, names, values)
+    }
+
+    /// Points in the plan.
+    pub fn len(&self) -> usize {
+        self.values.len()
+    }
+
+    /// Whether the plan has no point (never: plans are built with at least one).
+    pub fn is_empty(&self) -> bool {
+        self.values.is_empty()
+    }
+
+    /// Every column of the output, from `id` on.
+    pub(crate) fn columns(&self) -> Vec<String> {
+        let mut c = vec!["id".to_owned()];
+        c.extend(self.names.iter().cloned());
+        c.extend(results::Columns::of(self).names());
+        c
+    }
+
     fn build(
         names: Vec<ParamName>,
         values: Vec<Vec<f64>>,
@@ -200,13 +425,7 @@ impl GridPlan {
         if values.is_empty() {
             return Err(GridError::Invalid("no points"));
         }
-        if let Some((_, &n)) = names
-            .iter()
-            .enumerate()
-            .find(|(i, n)| names[..*i].contains(n))
-        {
-            return Err(GridError::Duplicate(n));
-        }
+        duplicate(&names)?;
         let points = values
             .iter()
             .enumerate()
@@ -224,10 +443,9 @@ impl GridPlan {
             })
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Self {
-            names,
+            names: names.iter().map(|n| n.as_str().to_owned()).collect(),
             values,
-            points,
-            settings,
+            subject: Subject::Oscillator { points, settings },
             shard: None,
         })
     }
@@ -254,40 +472,9 @@ impl GridPlan {
         if vary.is_empty() {
             return Err(GridError::Invalid("give at least one --vary NAME=LO:HI"));
         }
-        if vary
-            .iter()
-            .any(|(_, lo, hi)| !(lo.is_finite() && hi.is_finite() && lo < hi))
-        {
-            return Err(GridError::Invalid(
-                "bounds must be finite with LO < HI in every --vary",
-            ));
-        }
         let lower: Vec<f64> = vary.iter().map(|v| v.1).collect();
         let upper: Vec<f64> = vary.iter().map(|v| v.2).collect();
-        let values = match design {
-            Design::Tplhd => tplhd(n, &lower, &upper)?,
-            Design::Regular => {
-                if n < 2 {
-                    return Err(GridError::Invalid("a regular grid needs --n >= 2 levels"));
-                }
-                let d = vary.len();
-                let total = n
-                    .checked_pow(d as u32)
-                    .filter(|t| *t <= 10_000_000)
-                    .ok_or(GridError::Invalid("regular grid too large"))?;
-                (0..total)
-                    .map(|mut k| {
-                        (0..d)
-                            .map(|j| {
-                                let i = k % n;
-                                k /= n;
-                                lower[j] + (upper[j] - lower[j]) * i as f64 / (n - 1) as f64
-                            })
-                            .collect()
-                    })
-                    .collect()
-            }
-        };
+        let values = box_values(&lower, &upper, design, n)?;
         Self::build(vary.iter().map(|v| v.0).collect(), values, base, settings)
     }
 
@@ -297,54 +484,21 @@ impl GridPlan {
         base: &RawParams,
         settings: EvalSettings,
     ) -> Result<Self, GridError> {
-        let text = std::fs::read_to_string(path).map_err(io(path))?;
-        let csv = |line: usize, detail: String| GridError::Csv {
-            path: path.to_path_buf(),
-            line,
-            detail,
-        };
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .filter(|(_, l)| !l.trim().is_empty());
-        let Some((_, header)) = lines.next() else {
-            return Err(csv(
-                1,
-                "empty file: expected a header of parameter names".into(),
-            ));
-        };
+        let (header, values) = read_points(path)?;
         let names = header
-            .split(',')
-            .map(|h| h.trim().parse::<ParamName>())
+            .iter()
+            .map(|h| h.parse::<ParamName>())
             .collect::<Result<Vec<_>, _>>()
-            .map_err(|e| csv(1, e.to_string()))?;
-        let mut values = Vec::new();
-        for (i, line) in lines {
-            let row = line
-                .split(',')
-                .map(|c| c.trim().parse::<f64>())
-                .collect::<Result<Vec<_>, _>>()
-                .map_err(|e| csv(i + 1, format!("not a number: {e}")))?;
-            if row.len() != names.len() {
-                return Err(csv(
-                    i + 1,
-                    format!("{} values for {} columns", row.len(), names.len()),
-                ));
-            }
-            values.push(row);
-        }
+            .map_err(|e| GridError::Csv {
+                path: path.to_path_buf(),
+                line: 1,
+                detail: e.to_string(),
+            })?;
         Self::build(names, values, base, settings)
     }
 
     fn header(&self) -> String {
-        let mut h = String::from("id");
-        for n in &self.names {
-            h.push(',');
-            h.push_str(n.as_str());
-        }
-        h.push(',');
-        h.push_str(RESULT_COLUMNS);
-        h
+        self.columns().join(",")
     }
 }
 
@@ -427,17 +581,17 @@ pub fn run_grid_with(
 ) -> Result<GridSummary, GridError> {
     let mut file = ResultsFile::open_with(out, plan, how)?;
     let mut summary = GridSummary {
-        total: (0..plan.points.len()).filter(|&i| plan.in_shard(i)).count(),
+        total: (0..plan.len()).filter(|&i| plan.in_shard(i)).count(),
         skipped: file.done().len(),
         ..Default::default()
     };
-    let todo: Vec<usize> = (0..plan.points.len())
+    let todo: Vec<usize> = (0..plan.len())
         .filter(|&i| plan.in_shard(i) && !file.done().contains(&(i as u64)))
         .collect();
     if todo.is_empty() {
         return Ok(summary);
     }
-    let settings = settings_to_wire(&plan.settings);
+    let task_timeout = cfg.limits.task_timeout;
     let mut d = match Dispatcher::start(ns, cfg) {
         Ok(d) => d,
         Err(e) => {
@@ -449,12 +603,29 @@ pub fn run_grid_with(
             return Err(e.into());
         }
     };
-    for &i in &todo {
-        d.submit(Job::oscillator(
-            i as u64,
-            params_to_wire(&plan.points[i]),
-            settings,
-        ));
+    match &plan.subject {
+        Subject::Oscillator { points, settings } => {
+            let settings = settings_to_wire(settings);
+            for &i in &todo {
+                d.submit(Job::oscillator(
+                    i as u64,
+                    params_to_wire(&points[i]),
+                    settings,
+                ));
+            }
+        }
+        Subject::Model { model, vectors } => {
+            // Below the task timeout: a hung program costs its evaluation, not its worker.
+            let timeout = task_timeout.mul_f64(0.9);
+            for &i in &todo {
+                d.submit(Job::model(
+                    i as u64,
+                    model.id.clone(),
+                    vectors[i].clone(),
+                    timeout,
+                ));
+            }
+        }
     }
     let mut no_worker_since: Option<Instant> = None;
     let result = (|| {
@@ -462,7 +633,9 @@ pub fn run_grid_with(
             let batch = d.poll(Duration::from_millis(250))?;
             for c in &batch {
                 match c {
-                    Completion::Done { result } if matches!(result.outcome, Outcome::Values(_)) => {
+                    Completion::Done { result }
+                        if matches!(result.outcome, Outcome::Values(_) | Outcome::Outputs(_)) =>
+                    {
                         summary.ok += 1
                     }
                     _ => summary.failed += 1,
@@ -516,7 +689,10 @@ mod tests {
         assert_eq!(p.values.len(), 9);
         assert_eq!(p.values[0], vec![0.5, 0.0]);
         assert_eq!(p.values[8], vec![1.0, 0.6]);
-        assert_eq!(p.points[4].k1, 0.75);
+        let Subject::Oscillator { points, .. } = &p.subject else {
+            panic!("an oscillator plan")
+        };
+        assert_eq!(points[4].k1, 0.75);
     }
 
     #[test]

@@ -8,27 +8,48 @@ use super::*;
 /// values besides the varying columns: the fixed parameters, the evaluation settings and
 /// the wire protocol's version. A rerun with anything different is refused.
 fn settings_record(plan: &GridPlan) -> serde_json::Value {
-    let raw = plan.points[0].to_raw();
     let mut fixed = serde_json::Map::new();
-    for name in ParamName::ALL {
-        if plan.names.contains(&name) {
-            continue;
+    let mut record = match &plan.subject {
+        Subject::Oscillator { points, settings } => {
+            let raw = points[0].to_raw();
+            for name in ParamName::ALL {
+                if plan.names.iter().any(|n| n == name.as_str()) {
+                    continue;
+                }
+                if let Some(v) = raw.get(name) {
+                    fixed.insert(name.as_str().to_owned(), serde_json::json!(v));
+                }
+            }
+            serde_json::json!({
+                "protocol": protocol::PROTOCOL_VERSION,
+                "fixed": fixed,
+                "settings": serde_json::to_value(settings_to_wire(settings))
+                    .unwrap_or(serde_json::Value::Null),
+            })
         }
-        if let Some(v) = raw.get(name) {
-            fixed.insert(name.as_str().to_owned(), serde_json::json!(v));
+        Subject::Model { model, .. } => {
+            for (name, v) in &model.fixed {
+                if !plan.names.contains(name) {
+                    fixed.insert(name.clone(), serde_json::json!(v));
+                }
+            }
+            serde_json::json!({
+                "protocol": protocol::PROTOCOL_VERSION,
+                "model": {
+                    "name": model.id.name,
+                    "fingerprint": format!("{:016x}", model.id.fingerprint),
+                    "params": model.spec.params,
+                    "outputs": model.spec.outputs,
+                },
+                "fixed": fixed,
+            })
         }
-    }
-    let mut record = serde_json::json!({
-        "protocol": protocol::PROTOCOL_VERSION,
-        "fixed": fixed,
-        "settings": serde_json::to_value(settings_to_wire(&plan.settings))
-            .unwrap_or(serde_json::Value::Null),
-    });
+    };
     // Only a sharded run records its shard (and the plan's size, which `merge` checks), so
     // the record of an unsharded grid is what it always was.
     if let Some(s) = plan.shard {
         record["shard"] = s.to_string().into();
-        record["points"] = plan.points.len().into();
+        record["points"] = plan.len().into();
         record["plan"] = format!("{:016x}", plan_fingerprint(plan)).into();
     }
     record
@@ -37,7 +58,7 @@ fn settings_record(plan: &GridPlan) -> serde_json::Value {
 /// FNV-1a of the plan's parameter names and the bits of every point's values: shards of
 /// one plan agree on it, shards of another box or design do not.
 fn plan_fingerprint(plan: &GridPlan) -> u64 {
-    let names: Vec<&str> = plan.names.iter().map(|n| n.as_str()).collect();
+    let names: Vec<&str> = plan.names.iter().map(String::as_str).collect();
     fingerprint(&names, plan.values.iter().flatten().copied())
 }
 
@@ -72,7 +93,7 @@ pub fn settings_differences(out: &Path, plan: &GridPlan) -> Result<Option<Vec<St
     })?;
     let new = settings_record(plan);
     let mut diff = Vec::new();
-    for key in ["fixed", "settings"] {
+    for key in ["fixed", "settings", "model"] {
         differences(&old[key], &new[key], key, &mut diff);
     }
     Ok(Some(diff))
@@ -184,6 +205,9 @@ impl ResultsFile {
                     })?;
                 let mut diff = Vec::new();
                 differences(&old, &record, "", &mut diff);
+                // The wire's version does not change a value (protocol 3 carried the
+                // oscillator's tasks as protocol 2 did): outputs of either resume.
+                diff.retain(|d| !d.starts_with("protocol:"));
                 if !diff.is_empty() {
                     return Err(GridError::Settings {
                         path: path.into(),
@@ -329,13 +353,78 @@ impl ResultsFile {
     }
 }
 
+/// The result columns of a grid's output (after the id and the varying parameters).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) enum Columns {
+    /// The oscillator's: sticking time, and the LLE columns when `lle`.
+    Oscillator {
+        /// Whether the grid computes the LLE.
+        lle: bool,
+    },
+    /// A model's: each output and its uncertainty.
+    Model {
+        /// The output names.
+        outputs: Vec<String>,
+    },
+}
+
+impl Columns {
+    /// The columns of `plan`.
+    pub(crate) fn of(plan: &GridPlan) -> Self {
+        match &plan.subject {
+            Subject::Oscillator { settings, .. } => Columns::Oscillator {
+                lle: settings.lyapunov.is_some(),
+            },
+            Subject::Model { model, .. } => Columns::Model {
+                outputs: model.spec.outputs.clone(),
+            },
+        }
+    }
+
+    /// The columns recorded in a grid's settings record (for `merge`).
+    pub(crate) fn of_record(record: &serde_json::Value) -> Self {
+        match record["model"]["outputs"].as_array() {
+            Some(o) => Columns::Model {
+                outputs: o
+                    .iter()
+                    .filter_map(|v| v.as_str().map(str::to_owned))
+                    .collect(),
+            },
+            None => Columns::Oscillator {
+                lle: !record["settings"]["lyapunov"].is_null(),
+            },
+        }
+    }
+
+    /// Their names, from `status` on.
+    pub(crate) fn names(&self) -> Vec<String> {
+        match self {
+            Columns::Oscillator { .. } => RESULT_COLUMNS.split(',').map(str::to_owned).collect(),
+            Columns::Model { outputs } => {
+                let mut c = vec!["status".to_owned()];
+                for o in outputs {
+                    c.push(o.clone());
+                    c.push(format!("{o}_uncertainty"));
+                }
+                c.extend(["attempts", "worker", "seconds", "error"].map(String::from));
+                c
+            }
+        }
+    }
+}
+
 /// Checks the result cells of a grid row (the cells after the `names` parameter columns):
 /// as many cells as the header has columns, a status of the vocabulary (`ok`, `failed`), and
-/// for `ok` the values present and numeric (the LLE columns when `lle` says the grid computed
-/// them, empty otherwise). A row cut short, an edited status or a value-less `ok` row is
-/// refused, not counted as done.
-pub(super) fn check_result_cells(cells: &[&str], names: usize, lle: bool) -> Result<(), String> {
-    let want = 1 + names + RESULT_COLUMNS.split(',').count();
+/// for `ok` the values present and numeric (the oscillator's LLE columns when the grid
+/// computed them, empty otherwise; a model's every output, its uncertainty empty or a number).
+/// A row cut short, an edited status or a value-less `ok` row is refused, not counted as done.
+pub(crate) fn check_result_cells(
+    cells: &[&str],
+    names: usize,
+    columns: &Columns,
+) -> Result<(), String> {
+    let all = columns.names();
+    let want = 1 + names + all.len();
     if cells.len() != want {
         return Err(format!(
             "{} cells where the header has {want} columns (a row cut short or edited)",
@@ -343,10 +432,7 @@ pub(super) fn check_result_cells(cells: &[&str], names: usize, lle: bool) -> Res
         ));
     }
     let col = |name: &str| {
-        let k = RESULT_COLUMNS
-            .split(',')
-            .position(|c| c == name)
-            .unwrap_or(0);
+        let k = all.iter().position(|c| c == name).unwrap_or(0);
         cells[1 + names + k]
     };
     let number = |name: &str| -> Result<(), String> {
@@ -355,12 +441,22 @@ pub(super) fn check_result_cells(cells: &[&str], names: usize, lle: bool) -> Res
             .map(|_| ())
             .map_err(|_| format!("{name} is {:?}, not a number, in an ok row", col(name)))
     };
-    match col("status") {
-        "failed" => Ok(()),
-        "ok" => {
+    match (col("status"), columns) {
+        ("failed", _) => Ok(()),
+        ("ok", Columns::Model { outputs }) => {
+            for o in outputs {
+                number(o)?;
+                let u = format!("{o}_uncertainty");
+                if !col(&u).is_empty() {
+                    number(&u)?;
+                }
+            }
+            Ok(())
+        }
+        ("ok", Columns::Oscillator { lle }) => {
             number("sticking_time")?;
             let lle_cols = ["lle", "lle_uncertainty", "chaotic", "t_averaged"];
-            if lle {
+            if *lle {
                 for c in lle_cols {
                     number(c)?;
                 }
@@ -372,7 +468,7 @@ pub(super) fn check_result_cells(cells: &[&str], names: usize, lle: bool) -> Res
             }
             Ok(())
         }
-        other => Err(format!("status {other:?} is neither ok nor failed")),
+        (other, _) => Err(format!("status {other:?} is neither ok nor failed")),
     }
 }
 
@@ -405,7 +501,7 @@ fn check_row(line: &str, plan: &GridPlan) -> Result<u64, String> {
             ));
         }
     }
-    check_result_cells(&cells, plan.names.len(), plan.settings.lyapunov.is_some())
+    check_result_cells(&cells, plan.names.len(), &Columns::of(plan))
         .map_err(|e| format!("id {id}: {e}"))?;
     Ok(id)
 }
@@ -416,6 +512,50 @@ pub fn format_row(plan: &GridPlan, c: &Completion) -> String {
     let mut row = id.to_string();
     for v in &plan.values[id as usize] {
         let _ = write!(row, ",{v}");
+    }
+    if let Subject::Model { model, .. } = &plan.subject {
+        let blanks = ",".repeat(2 * model.spec.outputs.len());
+        match c {
+            Completion::Done { result } => match &result.outcome {
+                Outcome::Outputs(o) if o.len() == model.spec.outputs.len() => {
+                    row.push_str(",ok");
+                    for v in o {
+                        let u = v.uncertainty.map_or_else(String::new, |u| u.to_string());
+                        let _ = write!(row, ",{},{u}", v.value);
+                    }
+                    let _ = write!(
+                        row,
+                        ",{},{},{},",
+                        result.attempt, result.worker_id, result.seconds
+                    );
+                }
+                other => {
+                    let why = match other {
+                        Outcome::Failed(e) => format!("{:?}: {}", e.kind, e.message),
+                        _ => "not this model's outputs".to_owned(),
+                    };
+                    let _ = write!(
+                        row,
+                        ",failed{blanks},{},{},{},{}",
+                        result.attempt,
+                        result.worker_id,
+                        result.seconds,
+                        sanitize(&why)
+                    );
+                }
+            },
+            Completion::Failed {
+                attempts, reason, ..
+            } => {
+                let _ = write!(
+                    row,
+                    ",failed{blanks},{attempts},,,{}",
+                    sanitize(&reason.to_string())
+                );
+            }
+        }
+        row.push('\n');
+        return row;
     }
     match c {
         Completion::Done { result } => match &result.outcome {

@@ -79,7 +79,7 @@ pub enum Protocol {
 }
 
 /// An external program as a model.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct CommandOptions {
     /// The program and its arguments.
     pub argv: Vec<String>,

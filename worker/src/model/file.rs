@@ -59,7 +59,7 @@ struct RawFile {
 }
 
 /// A model of a file: its declaration, how to run it, and its identity.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct ModelFile {
     /// Names of parameters and outputs.
     pub spec: Spec,
