@@ -341,3 +341,45 @@ fn a_grid_over_a_python_model_resumes_shards_and_refuses_a_changed_script() {
     assert_eq!(status.code(), Some(2), "{err}");
     assert!(err.contains("model.fingerprint"), "{err}");
 }
+
+/// The copyable examples of `examples/models/` (README, "Your own simulator"): the
+/// persistent and the one-shot Branin give the same values as the function in-process.
+#[test]
+fn the_shipped_model_examples_run() {
+    let examples = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/models");
+    for file in ["branin.toml", "oneshot.toml"] {
+        let study = Study::new("me");
+        let out = study.path("out.csv");
+        let problem = examples.join(file).display().to_string();
+        let (status, err) = grid(
+            &study,
+            &[
+                "--model",
+                &problem,
+                "--n",
+                "12",
+                "-o",
+                &out.display().to_string(),
+            ],
+        );
+        assert!(status.success(), "{file}: {err}");
+        let rows = stickslip_tests::read_csv(&out);
+        assert_eq!(rows.len(), 12, "{file}");
+        for r in &rows {
+            let (x1, x2): (f64, f64) = (r["x1"].parse().unwrap(), r["x2"].parse().unwrap());
+            assert_eq!(r["status"], "ok", "{file}: {r:?}");
+            let f: f64 = r["f"].parse().unwrap();
+            assert_eq!(f.to_bits(), branin(x1, x2).to_bits(), "{file}: {r:?}");
+        }
+        // Nothing is written into the examples' directory.
+        let left: Vec<_> = std::fs::read_dir(&examples)
+            .unwrap()
+            .flatten()
+            .filter(|e| e.file_name().to_string_lossy().starts_with("eval-"))
+            .collect();
+        assert!(
+            left.is_empty(),
+            "{file}: scratch directories left: {left:?}"
+        );
+    }
+}

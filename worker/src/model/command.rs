@@ -703,27 +703,32 @@ pub fn guard(parent: u32, argv: &[std::ffi::OsString]) -> i32 {
             return 127;
         }
     };
+    // The program's exit wakes us at once (a waiting thread); the parent is looked at
+    // between waits.
+    let (tx, rx) = mpsc::channel();
+    let waiter = std::thread::spawn(move || {
+        let _ = tx.send(child.wait());
+    });
     loop {
-        match child.try_wait() {
-            Ok(Some(s)) => {
+        match rx.recv_timeout(GUARD_POLL) {
+            Ok(Ok(s)) => {
+                let _ = waiter.join();
                 if let Some(sig) = s.signal() {
                     eprintln!("the model program was killed by signal {sig}");
                     return 128 + sig;
                 }
                 return s.code().unwrap_or(1);
             }
-            Ok(None) => {}
-            Err(_) => return 1,
+            Ok(Err(_)) | Err(mpsc::RecvTimeoutError::Disconnected) => return 1,
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
         }
         if std::os::unix::process::parent_id() != parent {
             // Our group: us and everything the program started.
             let _ = Command::new("kill")
                 .args(["-KILL", "--", &format!("-{}", std::process::id())])
                 .status();
-            let _ = child.kill();
             return 137;
         }
-        std::thread::sleep(GUARD_POLL);
     }
 }
 

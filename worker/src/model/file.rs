@@ -15,6 +15,8 @@
 //! # name = "branin"                    # [default: the file's stem]
 //! # version = "2"                      # the identity then uses it instead of the content
 //! #                                    # of the files the command names
+//! # scratch = "runs"                   # one-shot: where the evaluations' directories go
+//! #                                    # [default: the system's temporary directory]
 //! [vary]
 //! x1 = [-5.0, 10.0]
 //! x2 = [0.0, 15.0]
@@ -48,6 +50,7 @@ struct RawModel {
     params: Option<Vec<String>>,
     name: Option<String>,
     version: Option<String>,
+    scratch: Option<String>,
 }
 
 /// The tables of a problem file this module reads; the others are the coordinator's.
@@ -188,10 +191,39 @@ impl ModelFile {
         if m.command.is_empty() || m.command[0].is_empty() {
             return Err(err("[model] command is empty".into()));
         }
+        // Arguments naming files of the model's directory are given by their full paths, so
+        // that a one-shot program, which runs in a scratch directory, finds them too (the
+        // identity keeps them as written: another host's directory is the same model).
+        let argv = m
+            .command
+            .iter()
+            .map(|a| {
+                let p = dir.join(a);
+                if !a.is_empty() && !Path::new(a).is_absolute() && p.is_file() {
+                    p.display().to_string()
+                } else {
+                    a.clone()
+                }
+            })
+            .collect();
+        // A persistent program runs in the file's directory; one-shot evaluations get their
+        // scratch directories under `scratch` (relative to it), by default under the
+        // system's temporary directory, never in the model's own directory.
+        let work =
+            match (&protocol, &m.scratch) {
+                (Protocol::Persistent, Some(_)) => return Err(err(
+                    "[model] scratch is for protocol = \"one-shot\" (a persistent program runs in \
+                     the file's directory)"
+                        .into(),
+                )),
+                (Protocol::Persistent, None) => dir.clone(),
+                (_, Some(s)) => dir.join(s),
+                (_, None) => std::env::temp_dir().join("stickslip-scratch"),
+            };
         let options = CommandOptions {
-            argv: m.command.clone(),
+            argv,
             protocol,
-            dir: dir.clone(),
+            dir: work,
             guard: None,
         };
         // Checks the file names of a one-shot protocol.
