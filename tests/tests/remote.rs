@@ -853,3 +853,76 @@ fn a_five_second_link_cut_loses_nothing() {
     check_exactly_once_and_identical(&read_csv(&out), 120);
     drop(ns);
 }
+
+/// Issue 25: a model of one's own over zenoh. A grid of a Python model with remote workers
+/// only, each given the same problem file (`worker serve --model FILE --connect`); a remote
+/// worker without it (the oscillator's) is refused; every value equals the function
+/// in-process to the bit.
+#[test]
+fn remote_workers_serve_a_model_of_ones_own() {
+    let study = Study::new("rm");
+    let remote = Remote::loopback();
+    std::fs::write(
+        study.path("sum.py"),
+        "import json, sys\nfor line in sys.stdin:\n    r = json.loads(line)\n    p = r[\"params\"]\n    \
+         print(json.dumps({\"id\": r[\"id\"], \"outputs\": {\"f\": p[\"x1\"] * p[\"x2\"] + 0.1}}), flush=True)\n",
+    )
+    .unwrap();
+    let problem = study.path("sum.toml");
+    std::fs::write(
+        &problem,
+        "[model]\ncommand = [\"python3\", \"sum.py\"]\noutputs = [\"f\"]\n[vary]\nx1 = [0, 1]\nx2 = [-1, 1]\n",
+    )
+    .unwrap();
+    let problem = problem.display().to_string();
+    let out = study.path("sum.csv");
+    let mut c = Command::new(bin("coordinator"));
+    c.args([
+        "grid",
+        "--model",
+        &problem,
+        "--n",
+        "40",
+        "--workers",
+        "0",
+        "--quiet",
+        "-o",
+    ])
+    .arg(&out)
+    .args(study.coordinator_args())
+    .args(["--listen", &remote.endpoint, "--token", &remote.token])
+    .env("RUST_LOG", "info")
+    .background();
+    let coord = c.spawn().unwrap();
+    let with_model = ["--model", problem.as_str()];
+    let workers: Vec<Child> = ["w0.log", "w1.log"]
+        .iter()
+        .map(|l| remote.worker_with(&[], &with_model, &study, &remote.token, &study.id, l))
+        .collect();
+    let stranger = remote.worker_with(
+        &[],
+        &["--grace", "0"],
+        &study,
+        &remote.token,
+        &study.id,
+        "oscillator.log",
+    );
+    let (status, err) = finish(coord, Duration::from_secs(120));
+    assert!(status.success(), "{err}");
+    assert!(
+        err.contains("a worker that serves the oscillator joined a run of model sum"),
+        "{err}"
+    );
+    workers_exit(&study, workers, &[], Duration::from_secs(10));
+    let _ = finish(stranger, Duration::from_secs(40));
+    let text = std::fs::read_to_string(study.path("oscillator.log")).unwrap();
+    assert!(text.contains("completed=0"), "{text}");
+    let rows = read_csv(&out);
+    assert_eq!(rows.len(), 40);
+    for r in &rows {
+        let (x1, x2): (f64, f64) = (r["x1"].parse().unwrap(), r["x2"].parse().unwrap());
+        assert_eq!(r["status"], "ok", "{r:?}");
+        let f: f64 = r["f"].parse().unwrap();
+        assert_eq!(f.to_bits(), (x1 * x2 + 0.1).to_bits(), "{r:?}");
+    }
+}

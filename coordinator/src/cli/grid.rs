@@ -159,7 +159,8 @@ pub(super) fn grid(a: GridArgs) -> Result<(), CliError> {
         }
     }
     let (cfg, wait) = a.run.dispatch_config()?;
-    run_plan(&a, &plan, cfg, wait)
+    let ns = a.run.namespace()?;
+    run_plan(&a, &plan, cfg, wait, ns)
 }
 
 fn with_shard(plan: GridPlan, shard: Option<&str>) -> Result<GridPlan, CliError> {
@@ -193,7 +194,8 @@ fn model_grid(a: &GridArgs, path: &std::path::Path, design: Design) -> Result<()
     let canonical = std::fs::canonicalize(path).map_err(run_err)?;
     cfg.model = Some(file.id.clone());
     cfg.worker_args = vec!["--model".into(), canonical.into()];
-    run_plan(a, &plan, cfg, wait)
+    let ns = a.run.namespace_for(Some(path))?;
+    run_plan(a, &plan, cfg, wait, ns)
 }
 
 fn run_plan(
@@ -201,8 +203,8 @@ fn run_plan(
     plan: &GridPlan,
     cfg: crate::dispatch::DispatchConfig,
     wait: Duration,
+    ns: protocol::transport::Namespace,
 ) -> Result<(), CliError> {
-    let ns = a.run.namespace()?;
     tracing::info!(study = ns.study(), points = plan.len(), "grid starts");
     let mut progress = progress_for(a.run.quiet, plan.len());
     let summary = crate::grid::run_grid_with(

@@ -290,6 +290,15 @@ impl RunArgs {
     }
 
     fn namespace(&self) -> Result<protocol::transport::Namespace, CliError> {
+        self.namespace_for(None)
+    }
+
+    /// [`RunArgs::namespace`] of a run of the model of problem file `model`, which remote
+    /// workers must serve too.
+    fn namespace_for(
+        &self,
+        model: Option<&std::path::Path>,
+    ) -> Result<protocol::transport::Namespace, CliError> {
         let study = self
             .study
             .clone()
@@ -309,8 +318,11 @@ impl RunArgs {
             let endpoint = endpoint
                 .replace("tcp/0.0.0.0:", &format!("tcp/{}:", crate::lock::hostname()))
                 .replace("tcp/[::]:", &format!("tcp/{}:", crate::lock::hostname()));
+            let model = model.map_or_else(String::new, |m| {
+                format!(" --model {} (a copy with the same files)", m.display())
+            });
             eprintln!(
-                "remote workers join with: worker serve --connect {endpoint} --study {study} \
+                "remote workers join with: worker serve --connect {endpoint} --study {study}{model} \
                  (and the same --token or STICKSLIP_TOKEN)"
             );
         }
