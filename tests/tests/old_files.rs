@@ -1,0 +1,61 @@
+//! Outputs of the previous protocol version (2, before models by name) are still taken up
+//! by this build (issue 25): a finished grid is found done, and a study killed part-way is
+//! resumed to the very samples the old build reached. The files are in
+//! `tests/fixtures/protocol2/` (see its README for how they were made).
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+use stickslip_tests::{finish, Study};
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("fixtures/protocol2")
+        .join(name)
+}
+
+#[test]
+fn a_grid_of_protocol_2_is_found_done() {
+    let study = Study::new("o2");
+    for f in ["grid.csv", "grid.csv.settings.json"] {
+        std::fs::copy(fixture(f), study.path(f)).unwrap();
+    }
+    let before = std::fs::read(study.path("grid.csv")).unwrap();
+    let out = study.path("grid.csv").display().to_string();
+    let args = [
+        "grid",
+        "--vary",
+        "K1=0.5:1.0",
+        "--vary",
+        "K2=0:0.6",
+        "--n",
+        "6",
+        "--no-lle",
+        "-o",
+        &out,
+    ];
+    let c = stickslip_tests::coordinator(&study, &args).spawn().unwrap();
+    let (status, err) = finish(c, Duration::from_secs(60));
+    assert!(status.success(), "{err}");
+    assert!(err.contains("6 already done, 0 evaluated"), "{err}");
+    assert_eq!(std::fs::read(study.path("grid.csv")).unwrap(), before);
+}
+
+#[test]
+fn a_study_of_protocol_2_resumes_to_the_old_builds_samples() {
+    let study = Study::new("o3");
+    let dir = study.path("p0");
+    std::fs::create_dir(&dir).unwrap();
+    std::fs::copy(fixture("p0-journal-cut.jsonl"), dir.join("journal.jsonl")).unwrap();
+    let d = dir.display().to_string();
+    let c = stickslip_tests::coordinator(&study, &["resume", &d])
+        .spawn()
+        .unwrap();
+    let (status, err) = finish(c, Duration::from_secs(120));
+    assert!(status.success(), "{err}");
+    assert!(err.contains("60 samples"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(dir.join("samples.csv")).unwrap(),
+        std::fs::read_to_string(fixture("p0-samples.csv")).unwrap(),
+        "the resumed study's samples differ from the old build's"
+    );
+}
