@@ -383,3 +383,71 @@ fn the_shipped_model_examples_run() {
         );
     }
 }
+
+/// Issue 25's acceptance grid through the command line: 200 points over the model with the
+/// fault plan (10 % errors, 5 % crashes, 2 % hangs, by the point's `case`): exactly those
+/// points are failed rows with their causes, every other row is the function in-process to
+/// the bit, and no model process is left.
+#[test]
+fn a_faulty_models_grid_fails_exactly_the_planned_points() {
+    let study = Study::new("mf");
+    let (path, _, script) = model_file(&study);
+    let mut points = String::from("case,x1,x2\n");
+    for i in 0..200 {
+        let (a, b) = ((i % 20) as f64, (i / 20) as f64);
+        points.push_str(&format!(
+            "{i},{},{}\n",
+            -5.0 + 15.0 * a / 19.0,
+            15.0 * b / 9.0
+        ));
+    }
+    std::fs::write(study.path("points.csv"), points).unwrap();
+    let out = study.path("out.csv");
+    let (status, err) = grid(
+        &study,
+        &[
+            "--model",
+            &path.display().to_string(),
+            "--points",
+            &study.path("points.csv").display().to_string(),
+            // The model gets 0.9 of it: 2.07 s before a hung program is killed.
+            "--task-timeout",
+            "2.3",
+            "-o",
+            &out.display().to_string(),
+        ],
+    );
+    assert!(status.success(), "{err}");
+    assert!(
+        err.contains("200 points, 0 already done, 166 evaluated, 34 failed"),
+        "{err}"
+    );
+    let rows = stickslip_tests::read_csv(&out);
+    assert_eq!(rows.len(), 200);
+    for r in &rows {
+        let case: usize = r["case"].parse().unwrap();
+        let (x1, x2): (f64, f64) = (r["x1"].parse().unwrap(), r["x2"].parse().unwrap());
+        let want = match case % 100 {
+            0..10 => Some("refused"),
+            10..15 => Some("signal 11"),
+            15..17 => Some("no answer within"),
+            _ => None,
+        };
+        match want {
+            Some(cause) => {
+                assert_eq!(r["status"], "failed", "{r:?}");
+                assert!(r["error"].contains(cause), "{case}: {}", r["error"]);
+            }
+            None => {
+                assert_eq!(r["status"], "ok", "{r:?}");
+                let f: f64 = r["f"].parse().unwrap();
+                assert_eq!(f.to_bits(), branin(x1, x2).to_bits(), "{r:?}");
+            }
+        }
+    }
+    let end = Instant::now() + Duration::from_secs(3);
+    while !processes_with(&script).is_empty() {
+        assert!(Instant::now() < end, "left: {:?}", processes_with(&script));
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
