@@ -146,6 +146,25 @@ impl Tail {
         tail
     }
 
+    /// The lines so far of a stream that stays open (the program runs on): read once no line
+    /// has come for 20 ms (what it wrote before its answer may still be in the pipe), or
+    /// after `max`.
+    fn settled(&self, max: Duration) -> Vec<String> {
+        let count = || self.lines.lock().map(|l| l.len()).unwrap_or(0);
+        let end = Instant::now() + max;
+        let (mut seen, mut since) = (count(), Instant::now());
+        while Instant::now() < end && !self.done.load(std::sync::atomic::Ordering::SeqCst) {
+            std::thread::sleep(Duration::from_millis(2));
+            let now = count();
+            if now != seen {
+                (seen, since) = (now, Instant::now());
+            } else if since.elapsed() >= Duration::from_millis(20) {
+                break;
+            }
+        }
+        self.lines(Duration::ZERO)
+    }
+
     /// The lines so far, after waiting up to `wait` for the stream's end (a program that
     /// just exited may still have lines in the pipe).
     fn lines(&self, wait: Duration) -> Vec<String> {
@@ -347,7 +366,7 @@ impl CommandModel {
                     return Err(self.lost(f.kind, &f.cause));
                 }
                 if let Some(r) = &self.running {
-                    f.stderr = r.stderr.lines(Duration::ZERO);
+                    f.stderr = r.stderr.settled(Duration::from_millis(200));
                 }
                 Err(f)
             }
