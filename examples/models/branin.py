@@ -7,17 +7,9 @@ Anything written to stderr goes to the worker's log. The function's minimum is 0
 at (-pi, 12.275), (pi, 2.275) and (9.42478, 2.475).
 """
 import json
-import math
 import sys
 
-
-def branin(x1, x2):
-    b = 5.1 / (4.0 * math.pi * math.pi)
-    c = 5.0 / math.pi
-    t = 1.0 / (8.0 * math.pi)
-    d = x2 - b * x1 * x1 + c * x1 - 6.0
-    return d * d + 10.0 * (1.0 - t) * math.cos(x1) + 10.0
-
+from branin_function import branin  # the model's directory is on the import path
 
 for line in sys.stdin:
     request = json.loads(line)

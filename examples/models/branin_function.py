@@ -1,4 +1,4 @@
-"""Branin's function, shared by the one-shot example (imported from the model's directory)."""
+"""Branin's function, shared by both examples (imported from the model's directory)."""
 import math
 
 

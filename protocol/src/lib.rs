@@ -5,6 +5,7 @@
 //! and from their own types.
 
 pub mod codec;
+pub mod fnv;
 pub mod messages;
 pub mod signals;
 pub mod transport;

@@ -13,10 +13,9 @@ use std::time::{Duration, Instant};
 use stickslip_tests::{bin, Study};
 use worker::model::file::ModelFile;
 
-/// Branin's function with a fault plan keyed by the parameter `case`: case mod 100 in 0..10
-/// reports an error, 10..15 crashes (SIGSEGV), 15..17 hangs; the operations are those of
-/// [`branin`] in the same order, so that the values agree to the bit.
-const BRANIN_PY: &str = r#"
+/// Branin's function in Python, the operations of [`branin`] in the same order, so that the
+/// values agree to the bit; the scripts below start with it.
+const BRANIN_DEF: &str = r#"
 import json, math, os, signal, sys, time
 def branin(x1, x2):
     b = 5.1 / (4.0 * math.pi * math.pi)
@@ -24,6 +23,11 @@ def branin(x1, x2):
     t = 1.0 / (8.0 * math.pi)
     d = x2 - b * x1 * x1 + c * x1 - 6.0
     return d * d + 10.0 * (1.0 - t) * math.cos(x1) + 10.0
+"#;
+
+/// A persistent Branin with a fault plan keyed by the parameter `case`: case mod 100 in
+/// 0..10 reports an error, 10..15 crashes (SIGSEGV), 15..17 hangs.
+const BRANIN_FAULTS: &str = r#"
 for line in sys.stdin:
     req = json.loads(line)
     p = req["params"]
@@ -62,7 +66,7 @@ fn branin(x1: f64, x2: f64) -> f64 {
 fn model_file(study: &Study) -> (std::path::PathBuf, ModelFile, String) {
     let dir = study.dir.path();
     let script = format!("branin-{}.py", study.id);
-    std::fs::write(dir.join(&script), BRANIN_PY).unwrap();
+    std::fs::write(dir.join(&script), format!("{BRANIN_DEF}{BRANIN_FAULTS}")).unwrap();
     let path = dir.join("branin.toml");
     std::fs::write(&path, PROBLEM.replace("SCRIPT", &script)).unwrap();
     let file = ModelFile::read(&path).unwrap().unwrap();
@@ -220,16 +224,7 @@ fn processes_with(marker: &str) -> Vec<u32> {
 /// A clean persistent Branin (no faults) in `dir`, as `branin.py`, with its problem file;
 /// points with x1 > 9.5 are refused by the model.
 fn clean_model(dir: &Path) -> std::path::PathBuf {
-    std::fs::write(
-        dir.join("branin.py"),
-        r#"
-import json, math, sys
-def branin(x1, x2):
-    b = 5.1 / (4.0 * math.pi * math.pi)
-    c = 5.0 / math.pi
-    t = 1.0 / (8.0 * math.pi)
-    d = x2 - b * x1 * x1 + c * x1 - 6.0
-    return d * d + 10.0 * (1.0 - t) * math.cos(x1) + 10.0
+    let body = r#"
 for line in sys.stdin:
     req = json.loads(line)
     x1, x2 = req["params"]["x1"], req["params"]["x2"]
@@ -238,9 +233,8 @@ for line in sys.stdin:
         continue
     out = {"f": branin(x1, x2), "g": {"value": x1 * x2, "uncertainty": 0.125}}
     print(json.dumps({"id": req["id"], "outputs": out}), flush=True)
-"#,
-    )
-    .unwrap();
+"#;
+    std::fs::write(dir.join("branin.py"), format!("{BRANIN_DEF}{body}")).unwrap();
     let path = dir.join("branin.toml");
     std::fs::write(
         &path,

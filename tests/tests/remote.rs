@@ -62,6 +62,17 @@ impl Remote {
         c
     }
 
+    /// `n` workers of `study` with the right token, logging to `PREFIX0.log`, …: their
+    /// logs' names and the processes.
+    fn workers(&self, study: &Study, prefix: &str, n: usize) -> (Vec<String>, Vec<Child>) {
+        let logs: Vec<String> = (0..n).map(|i| format!("{prefix}{i}.log")).collect();
+        let workers = logs
+            .iter()
+            .map(|l| self.worker(study, &self.token, &study.id, l))
+            .collect();
+        (logs, workers)
+    }
+
     /// `worker serve --connect`; stderr (its log) goes to `log` in the study directory.
     fn worker(&self, study: &Study, token: &str, study_id: &str, log: &str) -> Child {
         self.worker_via(&[], study, token, study_id, log)
@@ -116,6 +127,15 @@ fn progress(out: &std::path::Path) -> usize {
     std::fs::read_to_string(out).map_or(0, |t| t.lines().count().saturating_sub(1))
 }
 
+/// Evaluations the workers of these logs made, summed over their sessions
+/// ("worker stops … completed=N").
+fn evaluations(logs: &str) -> u64 {
+    logs.split("completed=")
+        .skip(1)
+        .filter_map(|t| t.split_whitespace().next()?.parse::<u64>().ok())
+        .sum()
+}
+
 /// Waits for each worker to exit by itself within `limit`; their logs' texts.
 fn workers_exit(study: &Study, workers: Vec<Child>, logs: &[String], limit: Duration) -> String {
     for w in workers {
@@ -132,11 +152,7 @@ fn three_remote_workers_evaluate_a_200_point_grid_bit_identically() {
     let study = Study::new("r");
     let remote = Remote::loopback();
     let coord = remote.grid(&study, "r.csv", 200).spawn().unwrap();
-    let logs: Vec<String> = (0..3).map(|i| format!("w{i}.log")).collect();
-    let workers: Vec<Child> = logs
-        .iter()
-        .map(|l| remote.worker(&study, &remote.token, &study.id, l))
-        .collect();
+    let (logs, workers) = remote.workers(&study, "w", 3);
     let (status, err) = finish(coord, Duration::from_secs(300));
     assert!(status.success(), "{err}");
     let text = workers_exit(&study, workers, &logs, Duration::from_secs(10));
@@ -160,11 +176,7 @@ fn remote_workers_killed_mid_grid_lose_and_duplicate_nothing() {
     let remote = Remote::loopback();
     let out = study.path("rk.csv");
     let mut coord = remote.grid(&study, "rk.csv", 200).spawn().unwrap();
-    let mut logs: Vec<String> = (0..3).map(|i| format!("w{i}.log")).collect();
-    let mut workers: Vec<Child> = logs
-        .iter()
-        .map(|l| remote.worker(&study, &remote.token, &study.id, l))
-        .collect();
+    let (mut logs, mut workers) = remote.workers(&study, "w", 3);
     let (start, mut kills) = (Instant::now(), 0usize);
     while coord.try_wait().unwrap().is_none() {
         std::thread::sleep(Duration::from_millis(20));
@@ -207,11 +219,7 @@ fn killed_coordinator_loses_its_remote_workers_and_a_rerun_finishes() {
     let remote = Remote::loopback();
     let out = study.path("rc.csv");
     let coord = remote.grid(&study, "rc.csv", 200).spawn().unwrap();
-    let logs: Vec<String> = (0..2).map(|i| format!("a{i}.log")).collect();
-    let mut workers: Vec<Child> = logs
-        .iter()
-        .map(|l| remote.worker(&study, &remote.token, &study.id, l))
-        .collect();
+    let (logs, mut workers) = remote.workers(&study, "a", 2);
     let brief = remote.worker_with(
         &[],
         &["--grace", "1"],
@@ -361,11 +369,7 @@ fn a_foreign_coordinator_token_has_no_effect_on_a_running_grid() {
     let remote = Remote::loopback();
     let out = study.path("rf.csv");
     let coord = remote.grid(&study, "rf.csv", 60).spawn().unwrap();
-    let logs: Vec<String> = (0..2).map(|i| format!("w{i}.log")).collect();
-    let workers: Vec<Child> = logs
-        .iter()
-        .map(|l| remote.worker(&study, &remote.token, &study.id, l))
-        .collect();
+    let (logs, workers) = remote.workers(&study, "w", 2);
     assert!(wait_until(Duration::from_secs(60), || progress(&out) > 3));
     let inj = protocol::transport::remote::Injector::connect(&remote.endpoint, &study.id).unwrap();
     let foreign = inj
@@ -399,11 +403,7 @@ fn a_worker_stopped_for_three_seconds_loses_nothing() {
     let remote = Remote::loopback();
     let out = study.path("rp.csv");
     let coord = remote.grid(&study, "rp.csv", 300).spawn().unwrap();
-    let logs: Vec<String> = (0..2).map(|i| format!("w{i}.log")).collect();
-    let workers: Vec<Child> = logs
-        .iter()
-        .map(|l| remote.worker(&study, &remote.token, &study.id, l))
-        .collect();
+    let (logs, workers) = remote.workers(&study, "w", 2);
     assert!(wait_until(Duration::from_secs(60), || progress(&out) > 10));
     signal(workers[0].id(), "STOP");
     std::thread::sleep(Duration::from_secs(3));
@@ -425,11 +425,7 @@ fn replayed_frames_evaluate_nothing() {
     let remote = Remote::loopback();
     let out = study.path("rr.csv");
     let coord = remote.grid(&study, "rr.csv", 300).spawn().unwrap();
-    let logs: Vec<String> = (0..2).map(|i| format!("w{i}.log")).collect();
-    let workers: Vec<Child> = logs
-        .iter()
-        .map(|l| remote.worker(&study, &remote.token, &study.id, l))
-        .collect();
+    let (logs, workers) = remote.workers(&study, "w", 2);
     assert!(wait_until(Duration::from_secs(60), || progress(&out) > 5));
     let inj = protocol::transport::remote::Injector::connect(&remote.endpoint, &study.id).unwrap();
     let recorded = inj.record(Duration::from_secs(1)).unwrap();
@@ -445,11 +441,7 @@ fn replayed_frames_evaluate_nothing() {
     let (status, err) = finish(coord, Duration::from_secs(300));
     assert!(status.success(), "{err}");
     let text = workers_exit(&study, workers, &logs, Duration::from_secs(10));
-    let evaluated: u64 = text
-        .split("completed=")
-        .skip(1)
-        .filter_map(|t| t.split_whitespace().next()?.parse::<u64>().ok())
-        .sum();
+    let evaluated = evaluations(&text);
     assert_eq!(evaluated, 300, "evaluations for 300 points: {text}");
     assert!(text.contains("a replayed or out-of-order frame"), "{text}");
     assert!(
@@ -465,11 +457,7 @@ fn garbage_on_the_study_key_expressions_is_rejected_and_the_grid_completes() {
     let remote = Remote::loopback();
     let out = study.path("rg.csv");
     let coord = remote.grid(&study, "rg.csv", 60).spawn().unwrap();
-    let logs: Vec<String> = (0..2).map(|i| format!("w{i}.log")).collect();
-    let workers: Vec<Child> = logs
-        .iter()
-        .map(|l| remote.worker(&study, &remote.token, &study.id, l))
-        .collect();
+    let (logs, workers) = remote.workers(&study, "w", 2);
     assert!(wait_until(Duration::from_secs(60), || progress(&out) > 2));
     {
         use protocol::transport::remote::envelope::{seal, Context, Direction};
@@ -651,11 +639,7 @@ fn studies_with_local_and_remote_workers_equal_local_ones() {
     );
     // Nothing of ours was refused: every rejoin found the right coordinator.
     assert!(!err.contains("refused a frame"), "{err}");
-    let evaluated: u64 = text
-        .split("completed=")
-        .skip(1)
-        .filter_map(|t| t.split_whitespace().next()?.parse::<u64>().ok())
-        .sum();
+    let evaluated = evaluations(&text);
     assert!(evaluated > 0, "the remote worker took no part: {text}");
     for rep in ["rep-01", "rep-02"] {
         let a = std::fs::read_to_string(study.path(&format!("local/{rep}/samples.csv"))).unwrap();

@@ -412,7 +412,7 @@ impl GridPlan {
     pub(crate) fn columns(&self) -> Vec<String> {
         let mut c = vec!["id".to_owned()];
         c.extend(self.names.iter().cloned());
-        c.extend(results::Columns::of(self).names());
+        c.extend_from_slice(results::Columns::of(self).names());
         c
     }
 

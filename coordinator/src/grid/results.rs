@@ -203,11 +203,21 @@ impl ResultsFile {
                         line: e.line(),
                         detail: format!("not a settings record: {e}"),
                     })?;
-                let mut diff = Vec::new();
-                differences(&old, &record, "", &mut diff);
-                // The wire's version does not change a value (protocol 3 carried the
+                // The wire's version does not change a value (protocol 3 carries the
                 // oscillator's tasks as protocol 2 did): outputs of either resume.
-                diff.retain(|d| !d.starts_with("protocol:"));
+                let unversioned = |mut r: serde_json::Value| {
+                    if let Some(o) = r.as_object_mut() {
+                        o.remove("protocol");
+                    }
+                    r
+                };
+                let mut diff = Vec::new();
+                differences(
+                    &unversioned(old),
+                    &unversioned(record.clone()),
+                    "",
+                    &mut diff,
+                );
                 if !diff.is_empty() {
                     return Err(GridError::Settings {
                         path: path.into(),
@@ -234,6 +244,7 @@ impl ResultsFile {
             lock.hold(path)?;
         }
         let status_col = 1 + plan.names.len();
+        let columns = Columns::of(plan);
         let mut kept_lines: Vec<String> = Vec::new();
         let mut dropped = 0usize;
         if exists {
@@ -261,10 +272,11 @@ impl ResultsFile {
                         });
                     }
                 } else {
-                    let id = check_row(l, plan).map_err(|detail| GridError::Mismatch {
-                        path: path.into(),
-                        detail: format!("line {lineno}: {detail}"),
-                    })?;
+                    let id =
+                        check_row(l, plan, &columns).map_err(|detail| GridError::Mismatch {
+                            path: path.into(),
+                            detail: format!("line {lineno}: {detail}"),
+                        })?;
                     if retry_failed && l.split(',').nth(status_col) == Some("failed") {
                         dropped += 1;
                         keep += n as u64;
@@ -353,54 +365,28 @@ impl ResultsFile {
     }
 }
 
-/// The result columns of a grid's output (after the id and the varying parameters).
+/// The result columns of a grid's output (after the id and the varying parameters), built
+/// once per output and checked against every row.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub(crate) enum Columns {
+pub(crate) struct Columns {
+    kind: Kind,
+    /// Their names, from `status` on.
+    names: Vec<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum Kind {
     /// The oscillator's: sticking time, and the LLE columns when `lle`.
-    Oscillator {
-        /// Whether the grid computes the LLE.
-        lle: bool,
-    },
+    Oscillator { lle: bool },
     /// A model's: each output and its uncertainty.
-    Model {
-        /// The output names.
-        outputs: Vec<String>,
-    },
+    Model { outputs: Vec<String> },
 }
 
 impl Columns {
-    /// The columns of `plan`.
-    pub(crate) fn of(plan: &GridPlan) -> Self {
-        match &plan.subject {
-            Subject::Oscillator { settings, .. } => Columns::Oscillator {
-                lle: settings.lyapunov.is_some(),
-            },
-            Subject::Model { model, .. } => Columns::Model {
-                outputs: model.spec.outputs.clone(),
-            },
-        }
-    }
-
-    /// The columns recorded in a grid's settings record (for `merge`).
-    pub(crate) fn of_record(record: &serde_json::Value) -> Self {
-        match record["model"]["outputs"].as_array() {
-            Some(o) => Columns::Model {
-                outputs: o
-                    .iter()
-                    .filter_map(|v| v.as_str().map(str::to_owned))
-                    .collect(),
-            },
-            None => Columns::Oscillator {
-                lle: !record["settings"]["lyapunov"].is_null(),
-            },
-        }
-    }
-
-    /// Their names, from `status` on.
-    pub(crate) fn names(&self) -> Vec<String> {
-        match self {
-            Columns::Oscillator { .. } => RESULT_COLUMNS.split(',').map(str::to_owned).collect(),
-            Columns::Model { outputs } => {
+    fn new(kind: Kind) -> Self {
+        let names = match &kind {
+            Kind::Oscillator { .. } => RESULT_COLUMNS.split(',').map(str::to_owned).collect(),
+            Kind::Model { outputs } => {
                 let mut c = vec!["status".to_owned()];
                 for o in outputs {
                     c.push(o.clone());
@@ -409,7 +395,40 @@ impl Columns {
                 c.extend(["attempts", "worker", "seconds", "error"].map(String::from));
                 c
             }
-        }
+        };
+        Self { kind, names }
+    }
+
+    /// The columns of `plan`.
+    pub(crate) fn of(plan: &GridPlan) -> Self {
+        Self::new(match &plan.subject {
+            Subject::Oscillator { settings, .. } => Kind::Oscillator {
+                lle: settings.lyapunov.is_some(),
+            },
+            Subject::Model { model, .. } => Kind::Model {
+                outputs: model.spec.outputs.clone(),
+            },
+        })
+    }
+
+    /// The columns recorded in a grid's settings record (for `merge`).
+    pub(crate) fn of_record(record: &serde_json::Value) -> Self {
+        Self::new(match record["model"]["outputs"].as_array() {
+            Some(o) => Kind::Model {
+                outputs: o
+                    .iter()
+                    .filter_map(|v| v.as_str().map(str::to_owned))
+                    .collect(),
+            },
+            None => Kind::Oscillator {
+                lle: !record["settings"]["lyapunov"].is_null(),
+            },
+        })
+    }
+
+    /// Their names, from `status` on.
+    pub(crate) fn names(&self) -> &[String] {
+        &self.names
     }
 }
 
@@ -441,9 +460,9 @@ pub(crate) fn check_result_cells(
             .map(|_| ())
             .map_err(|_| format!("{name} is {:?}, not a number, in an ok row", col(name)))
     };
-    match (col("status"), columns) {
+    match (col("status"), &columns.kind) {
         ("failed", _) => Ok(()),
-        ("ok", Columns::Model { outputs }) => {
+        ("ok", Kind::Model { outputs }) => {
             for o in outputs {
                 number(o)?;
                 let u = format!("{o}_uncertainty");
@@ -453,7 +472,7 @@ pub(crate) fn check_result_cells(
             }
             Ok(())
         }
-        ("ok", Columns::Oscillator { lle }) => {
+        ("ok", Kind::Oscillator { lle }) => {
             number("sticking_time")?;
             let lle_cols = ["lle", "lle_uncertainty", "chaotic", "t_averaged"];
             if *lle {
@@ -472,8 +491,9 @@ pub(crate) fn check_result_cells(
     }
 }
 
-/// Checks that a row of an existing output matches the plan; returns its id.
-fn check_row(line: &str, plan: &GridPlan) -> Result<u64, String> {
+/// Checks that a row of an existing output matches the plan and its `columns`; returns its
+/// id.
+fn check_row(line: &str, plan: &GridPlan, columns: &Columns) -> Result<u64, String> {
     let cells: Vec<&str> = line.split(',').collect();
     let id: u64 = cells
         .first()
@@ -501,8 +521,7 @@ fn check_row(line: &str, plan: &GridPlan) -> Result<u64, String> {
             ));
         }
     }
-    check_result_cells(&cells, plan.names.len(), &Columns::of(plan))
-        .map_err(|e| format!("id {id}: {e}"))?;
+    check_result_cells(&cells, plan.names.len(), columns).map_err(|e| format!("id {id}: {e}"))?;
     Ok(id)
 }
 

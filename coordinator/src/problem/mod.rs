@@ -423,12 +423,7 @@ impl Problem {
 
 /// FNV-1a, 64 bit: a hash that is stable across builds and platforms (unlike std's).
 pub fn fnv1a(text: &str) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in text.bytes() {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
+    protocol::fnv::hash(text.as_bytes())
 }
 
 #[cfg(test)]

@@ -24,6 +24,7 @@
 
 use super::command::{CommandModel, CommandOptions, Input, Protocol, Response};
 use super::Spec;
+use protocol::fnv;
 use protocol::messages::ModelId;
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -269,34 +270,22 @@ fn fingerprint(spec: &Spec, m: &RawModel, dir: &Path) -> u64 {
     add(m.input_file.as_deref().unwrap_or(""));
     add(m.results_file.as_deref().unwrap_or(""));
     m.command.iter().for_each(|a| add(a));
-    let mut h = fnv1a(text.as_bytes(), FNV_OFFSET);
+    let mut h = fnv::hash(text.as_bytes());
     match &m.version {
-        Some(v) => h = fnv1a(format!("version\0{v}").as_bytes(), h),
+        Some(v) => h = fnv::extend(h, format!("version\0{v}").as_bytes()),
         None => {
             for a in &m.command {
                 let p = dir.join(a);
-                if let Ok(bytes) = std::fs::read(&p).map_err(|_| ()).and_then(|b| {
-                    if p.is_file() {
-                        Ok(b)
-                    } else {
-                        Err(())
-                    }
-                }) {
-                    h = fnv1a(a.as_bytes(), h);
-                    h = fnv1a(&bytes, h);
+                let bytes = if p.is_file() {
+                    std::fs::read(&p).ok()
+                } else {
+                    None
+                };
+                if let Some(bytes) = bytes {
+                    h = fnv::extend(fnv::extend(h, a.as_bytes()), &bytes);
                 }
             }
         }
-    }
-    h
-}
-
-const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
-
-fn fnv1a(bytes: &[u8], mut h: u64) -> u64 {
-    for b in bytes {
-        h ^= u64::from(*b);
-        h = h.wrapping_mul(0x0100_0000_01b3);
     }
     h
 }
