@@ -3,7 +3,7 @@
 
 use crate::dispatch::DispatchConfig;
 use crate::grid::{Design, GridError, GridPlan, Progress};
-use crate::problem::{fnv1a, Problem, Qoi};
+use crate::problem::{fnv1a, Problem};
 use protocol::transport::Namespace;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -187,9 +187,19 @@ pub fn export(
 ) -> Result<PathBuf, ReferenceError> {
     let table = Table::read(src)?;
     let invalid = |detail: String| table.invalid(detail);
-    let mut keep: Vec<&str> = vec!["id"];
-    keep.extend(problem.vary.iter().map(|v| v.0.as_str()));
-    keep.extend(["status", "sticking_time", "lle", "lle_uncertainty"]);
+    let names = problem.names();
+    let mut keep: Vec<String> = vec!["id".into()];
+    keep.extend(names.iter().cloned());
+    keep.push("status".into());
+    match &problem.model {
+        Some(m) => {
+            for o in &m.file.spec.outputs {
+                keep.push(o.clone());
+                keep.push(format!("{o}_uncertainty"));
+            }
+        }
+        None => keep.extend(["sticking_time", "lle", "lle_uncertainty"].map(String::from)),
+    }
     let idx = keep
         .iter()
         .map(|k| table.column(k))
@@ -230,6 +240,9 @@ pub fn cached_path(cache: &Path, problem: &Problem, size: usize) -> PathBuf {
 
 /// The plan of a reference set.
 pub fn plan(problem: &Problem, size: usize) -> Result<GridPlan, GridError> {
+    if let Some(m) = &problem.model {
+        return GridPlan::for_model(&m.file, Design::Tplhd, size);
+    }
     GridPlan::from_box(
         &problem.vary,
         Design::Tplhd,
@@ -245,10 +258,13 @@ pub fn compute(
     size: usize,
     cache: &Path,
     ns: &Namespace,
-    cfg: DispatchConfig,
+    mut cfg: DispatchConfig,
     worker_wait: Duration,
     progress: &mut dyn Progress,
 ) -> Result<ReferenceSet, ReferenceError> {
+    if let Some(m) = &problem.model {
+        cfg.serve_model(&m.file, &m.path);
+    }
     let path = cached_path(cache, problem, size);
     std::fs::create_dir_all(cache).map_err(|e| ReferenceError::Invalid {
         path: cache.to_path_buf(),
@@ -278,7 +294,9 @@ fn check_fits(
     rows: &[(u64, Vec<f64>, f64)],
     invalid: &dyn Fn(String) -> ReferenceError,
 ) -> Result<(), ReferenceError> {
-    for (j, &(name, lo, hi)) in problem.vary.iter().enumerate() {
+    let (names, lower, upper) = (problem.names(), problem.lower(), problem.upper());
+    for (j, name) in names.iter().enumerate() {
+        let (lo, hi) = (lower[j], upper[j]);
         // A regular grid's last level may overshoot the bound by an ulp or so.
         let slack = 1e-12 * (hi - lo).abs().max(hi.abs());
         if let Some((id, x, _)) = rows
@@ -323,14 +341,11 @@ pub fn load(path: &Path, problem: &Problem) -> Result<ReferenceSet, ReferenceErr
     let invalid = |detail: String| table.invalid(detail);
     let col = |name: &str| table.column(name);
     let xcols = problem
-        .vary
+        .names()
         .iter()
-        .map(|(n, _, _)| col(n.as_str()))
+        .map(|n| col(n))
         .collect::<Result<Vec<_>, _>>()?;
-    let ycol = col(match problem.qoi {
-        Qoi::Lle => "lle",
-        Qoi::StickingTime => "sticking_time",
-    })?;
+    let ycol = col(problem.output_name())?;
     let status = col("status")?;
     let id = col("id")?;
     let mut rows: Vec<(u64, Vec<f64>, f64)> = Vec::new();

@@ -445,3 +445,236 @@ fn a_faulty_models_grid_fails_exactly_the_planned_points() {
         std::thread::sleep(Duration::from_millis(20));
     }
 }
+
+/// Copies the Python Branin example (program, function, problem file) into `dir` and writes
+/// beside it the same problem over the Rust model's worker binary; returns both files.
+fn branin_studies(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
+    let examples = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/models");
+    for f in ["branin.py", "branin_function.py", "branin.toml"] {
+        std::fs::copy(examples.join(f), dir.join(f)).unwrap();
+    }
+    let rust = std::fs::read_to_string(examples.join("branin-rust.toml"))
+        .unwrap()
+        .replace(
+            "\"../../target/release/branin-worker\"",
+            &format!("{:?}", bin("branin-worker").display().to_string()),
+        );
+    assert!(rust.contains(&bin("branin-worker").display().to_string()));
+    std::fs::write(dir.join("branin-rust.toml"), rust).unwrap();
+    (dir.join("branin.toml"), dir.join("branin-rust.toml"))
+}
+
+/// `coordinator run` over a model, in this study's namespace and cache, with `args`.
+fn study_run(study: &Study, args: &[&str]) -> std::process::Output {
+    let cache = study.path("cache").display().to_string();
+    stickslip_tests::coordinator(study, &["run", "--cache", &cache])
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+/// Issue 25's acceptance: a study of an external Python model of an analytic classification
+/// map (Branin's level set f ≥ 40) gives the same samples and the same a_p after every
+/// sample as the same function compiled into a worker binary and evaluated in-process
+/// (`worker::model::serve_model`), bit for bit in sync mode; every sample is the function's
+/// value at its point, and its class is f ≥ 40.
+#[test]
+fn a_study_of_a_python_model_equals_the_same_function_in_process() {
+    let study = Study::new("ms");
+    let (python, rust) = branin_studies(study.dir.path());
+    let mut outputs = Vec::new();
+    for (tag, problem) in [("py", &python), ("rs", &rust)] {
+        let out = study.path(tag);
+        let o = study_run(
+            &study,
+            &[
+                "--problem",
+                &problem.display().to_string(),
+                "--budget",
+                "26",
+                "--reference-size",
+                "400",
+                "-o",
+                &out.display().to_string(),
+            ],
+        );
+        assert!(
+            o.status.success(),
+            "{tag}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        outputs.push(out);
+    }
+    let read = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
+    assert_eq!(
+        read(&outputs[0], "samples.csv"),
+        read(&outputs[1], "samples.csv")
+    );
+    assert_eq!(
+        read(&outputs[0], "convergence.csv"),
+        read(&outputs[1], "convergence.csv")
+    );
+    let rows = stickslip_tests::read_csv(&outputs[0].join("samples.csv"));
+    assert_eq!(rows.len(), 26);
+    for r in &rows {
+        let (x1, x2): (f64, f64) = (r["x1"].parse().unwrap(), r["x2"].parse().unwrap());
+        let f: f64 = r["f"].parse().unwrap();
+        assert_eq!(f.to_bits(), branin(x1, x2).to_bits(), "{r:?}");
+        assert_eq!(r["class"], if f >= 40.0 { "1" } else { "0" }, "{r:?}");
+    }
+    // Both classes were found, and the map is learned (issue 25 asks for any threshold).
+    assert!(rows.iter().any(|r| r["class"] == "1") && rows.iter().any(|r| r["class"] == "0"));
+    let last = stickslip_tests::read_csv(&outputs[0].join("convergence.csv"))
+        .pop()
+        .unwrap();
+    let (pos, neg): (f64, f64) = (
+        last["ap_positive"].parse().unwrap(),
+        last["ap_negative"].parse().unwrap(),
+    );
+    assert!(pos > 90.0 && neg > 90.0, "{last:?}");
+    // The a_p recomputed here from the reference grid of the Python model: the share of the
+    // reference points of each class (f ≥ 40 or not) that the metamodel puts in it cannot be
+    // recomputed without the metamodel, but the reference itself is Branin's function.
+    let metrics: serde_json::Value =
+        serde_json::from_str(&read(&outputs[0], "metrics.json")).unwrap();
+    let reference = metrics["reference"]["path"].as_str().unwrap();
+    let refrows = stickslip_tests::read_csv(Path::new(reference));
+    assert_eq!(refrows.len(), 400);
+    for r in &refrows {
+        let (x1, x2): (f64, f64) = (r["x1"].parse().unwrap(), r["x2"].parse().unwrap());
+        assert_eq!(
+            r["f"].parse::<f64>().unwrap().to_bits(),
+            branin(x1, x2).to_bits()
+        );
+    }
+    let m = &metrics["problem"]["model"];
+    assert_eq!(
+        (m["output"].as_str(), m["classify_at"].as_f64()),
+        (Some("f"), Some(40.0))
+    );
+}
+
+/// A study over a model killed mid-way resumes to the samples of an uninterrupted run (its
+/// journal holds the model's outputs by name); a study whose model changed since is refused
+/// with the cause; a regression (no `classify_at`) of another output reports MAE and R².
+#[test]
+fn a_model_study_resumes_refuses_a_changed_model_and_regresses() {
+    let study = Study::new("mr");
+    let (python, _) = branin_studies(study.dir.path());
+    let problem = python.display().to_string();
+    let whole = study.path("whole");
+    let base = [
+        "--problem",
+        &problem,
+        "--budget",
+        "24",
+        "--reference",
+        "none",
+    ];
+    let o = study_run(
+        &study,
+        &[&base[..], &["-o", &whole.display().to_string()]].concat(),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The same study, its coordinator SIGKILLed once 14 results are journaled.
+    let cut = study.path("cut");
+    let cache = study.path("cache").display().to_string();
+    let mut child = stickslip_tests::coordinator(&study, &["run", "--cache", &cache])
+        .args(base)
+        .args(["-o", &cut.display().to_string()])
+        .spawn()
+        .unwrap();
+    let journal = cut.join("journal.jsonl");
+    let start = Instant::now();
+    loop {
+        let results = std::fs::read_to_string(&journal)
+            .map(|t| t.matches("\"kind\":\"result\"").count())
+            .unwrap_or(0);
+        if results >= 14 {
+            break;
+        }
+        assert!(start.elapsed() < Duration::from_secs(120), "no progress");
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "finished before the cut"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    stickslip_tests::signal(child.id(), "KILL");
+    child.wait().unwrap();
+    let resume = |dir: &Path| {
+        stickslip_tests::coordinator(&study, &["resume", &dir.display().to_string()])
+            .output()
+            .unwrap()
+    };
+    let o = resume(&cut);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let read = |d: &Path| std::fs::read_to_string(d.join("samples.csv")).unwrap();
+    assert_eq!(read(&cut), read(&whole));
+    // The program changes: the journal's model is no longer this one.
+    let journal = std::fs::read_to_string(cut.join("journal.jsonl")).unwrap();
+    let lines: Vec<&str> = journal.lines().collect();
+    let edited = study.path("edited");
+    std::fs::create_dir_all(&edited).unwrap();
+    std::fs::write(edited.join("journal.jsonl"), lines[..8].join("\n") + "\n").unwrap();
+    let script = study.dir.path().join("branin.py");
+    std::fs::write(
+        &script,
+        std::fs::read_to_string(&script).unwrap() + "# edited\n",
+    )
+    .unwrap();
+    let o = resume(&edited);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("is no longer the one this study ran"), "{err}");
+    // A regression of the model's second output over its own box.
+    let reg = study.path("reg");
+    std::fs::create_dir_all(&reg).unwrap();
+    let body = r#"
+for line in sys.stdin:
+    req = json.loads(line)
+    x1, x2 = req["params"]["x1"], req["params"]["x2"]
+    out = {"f": branin(x1, x2), "g": {"value": x1 * x2, "uncertainty": 0.125}}
+    print(json.dumps({"id": req["id"], "outputs": out}), flush=True)
+"#;
+    std::fs::write(reg.join("two.py"), format!("{BRANIN_DEF}{body}")).unwrap();
+    let two = reg.join("two.toml");
+    std::fs::write(
+        &two,
+        "[model]\ncommand = [\"python3\", \"two.py\"]\noutputs = [\"f\", \"g\"]\n\
+         [vary]\nx1 = [-5.0, 10.0]\nx2 = [0.0, 15.0]\n[learn]\noutput = \"g\"\n\
+         [study]\nbudget = 14\ninitial = 8\n",
+    )
+    .unwrap();
+    let out = study.path("reg-out");
+    let o = study_run(
+        &study,
+        &[
+            "--problem",
+            &two.display().to_string(),
+            "--reference-size",
+            "100",
+            "-o",
+            &out.display().to_string(),
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = stickslip_tests::read_csv(&out.join("samples.csv"));
+    for r in &rows {
+        let (x1, x2): (f64, f64) = (r["x1"].parse().unwrap(), r["x2"].parse().unwrap());
+        assert_eq!(r["g"].parse::<f64>().unwrap(), x1 * x2, "{r:?}");
+        assert_eq!(r["g_uncertainty"], "0.125");
+        assert_eq!(
+            r["f"].parse::<f64>().unwrap().to_bits(),
+            branin(x1, x2).to_bits()
+        );
+    }
+    let metrics: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    // g = x1·x2 is smooth: 14 samples fit it closely.
+    assert!(
+        metrics["final"]["r2"].as_f64().unwrap() > 0.99,
+        "{metrics:#}"
+    );
+    assert_eq!(metrics["problem"]["sampler"], "eigf");
+}

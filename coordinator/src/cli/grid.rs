@@ -192,8 +192,7 @@ fn model_grid(a: &GridArgs, path: &std::path::Path, design: Design) -> Result<()
     let plan = with_shard(plan, a.shard.as_deref())?;
     let (mut cfg, wait) = a.run.dispatch_config()?;
     let canonical = std::fs::canonicalize(path).map_err(run_err)?;
-    cfg.model = Some(file.id.clone());
-    cfg.worker_args = vec!["--model".into(), canonical.into()];
+    cfg.serve_model(&file, &canonical);
     let ns = a.run.namespace_for(Some(path))?;
     run_plan(a, &plan, cfg, wait, ns)
 }

@@ -400,8 +400,12 @@ fn apply_estimator_args(
     }
     let Some(l) = p.eval.lyapunov.as_mut() else {
         return Err(usage(anyhow!(
-            "--lle-method, --delta and --map-step need an LLE problem ({} models the sticking time)",
-            p.name
+            "--lle-method, --delta and --map-step need an LLE problem ({} models {})",
+            p.name,
+            match p.qoi {
+                crate::problem::Qoi::Model => "another model",
+                _ => "the sticking time",
+            }
         )));
     };
     *l = e.apply_to(*l)?;
@@ -411,10 +415,10 @@ fn apply_estimator_args(
 fn load_problem(name: &str) -> Result<crate::problem::Problem, CliError> {
     let path = std::path::Path::new(name);
     if path.extension().is_some_and(|e| e == "toml") || path.exists() {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("reading {}", path.display()))
-            .map_err(usage)?;
-        crate::problem::from_toml(&text)
+        if !path.is_file() {
+            return Err(usage(anyhow!("{}: no such problem file", path.display())));
+        }
+        crate::problem::from_file(path)
             .with_context(|| format!("in {}", path.display()))
             .map_err(usage)
     } else {
@@ -471,7 +475,7 @@ fn obtain_reference(
                     path.display()
                 );
                 let (cfg, wait) = run.dispatch_config()?;
-                let ns = run.namespace()?;
+                let ns = run.namespace_for(p.model.as_ref().map(|m| m.path.as_path()))?;
                 let mut progress = progress_for(run.quiet, size);
                 crate::reference::compute(p, size, cache, &ns, cfg, wait, progress.as_mut())
                     .map(Some)

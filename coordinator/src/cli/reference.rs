@@ -119,7 +119,7 @@ pub(super) fn reference(
     }
     let cache = cache.unwrap_or_else(crate::reference::default_cache);
     let (cfg, wait) = run.dispatch_config()?;
-    let ns = run.namespace()?;
+    let ns = run.namespace_for(p.model.as_ref().map(|m| m.path.as_path()))?;
     let mut progress = progress_for(run.quiet, size);
     let started = std::time::Instant::now();
     let r = crate::reference::compute(&p, size, &cache, &ns, cfg, wait, progress.as_mut())

@@ -177,7 +177,7 @@ pub(super) fn run_study(a: RunStudyArgs) -> Result<(), CliError> {
             dir: dir.clone(),
             reference: reference.clone(),
             dispatch: cfg.clone(),
-            ns: run_args.namespace()?,
+            ns: run_args.namespace_for(pr.model.as_ref().map(|m| m.path.as_path()))?,
             feedback,
             worker_wait: wait,
         };
@@ -271,7 +271,7 @@ pub(super) fn resume_study(
         dir: dir.to_path_buf(),
         reference,
         dispatch: cfg,
-        ns: run.namespace()?,
+        ns: run.namespace_for(records_problem.model.as_ref().map(|m| m.path.as_path()))?,
         feedback: crate::study::Feedback {
             quiet: run.quiet,
             json: feedback.json,

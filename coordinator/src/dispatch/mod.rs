@@ -45,6 +45,17 @@ pub struct DispatchConfig {
 }
 
 impl DispatchConfig {
+    /// Workers of the model of the problem file `path`: only workers that serve it are
+    /// admitted, and spawned ones are started with `--model PATH`; a model of a worker binary
+    /// of the user's own is served by that binary.
+    pub fn serve_model(&mut self, model: &worker::model::file::ModelFile, path: &std::path::Path) {
+        self.model = Some(model.id.clone());
+        self.worker_args = vec!["--model".into(), path.as_os_str().to_owned()];
+        if let worker::model::file::Runs::Worker(bin) = &model.runs {
+            self.worker_bin = bin.clone();
+        }
+    }
+
     /// Defaults: `spawn` local workers of `worker_bin`.
     pub fn new(spawn: usize, worker_bin: PathBuf) -> Self {
         Self {

@@ -75,7 +75,12 @@ pub struct ClassificationMap<'a> {
     pub domain: Option<Domain>,
     /// Legend text of the points marked against `truth` [default: "misclassified"].
     pub mismatch_label: Option<&'a str>,
+    /// Legend text of the classes `≥ 0` and `< 0` [default: [`LLE_CLASSES`]].
+    pub classes: [&'a str; 2],
 }
+
+/// The legend's names of the two classes of the LLE's sign.
+pub const LLE_CLASSES: [&str; 2] = ["chaotic, LLE ≥ 0", "regular, LLE < 0"];
 
 impl<'a> ClassificationMap<'a> {
     /// The reference classification: `values` are the reference LLEs.
@@ -88,7 +93,14 @@ impl<'a> ClassificationMap<'a> {
             samples: &[],
             domain: None,
             mismatch_label: None,
+            classes: LLE_CLASSES,
         }
+    }
+
+    /// Names the classes `≥ 0` and `< 0` in the legend (another quantity than the LLE).
+    pub fn with_classes(mut self, classes: [&'a str; 2]) -> Self {
+        self.classes = classes;
+        self
     }
 
     /// Names the points marked against `truth` in the legend (e.g. when `truth` is another
@@ -159,6 +171,8 @@ pub struct SampleOrder<'a> {
     pub background: Background<'a>,
     /// Plotted box; the bounding box of background and samples if `None`.
     pub domain: Option<Domain>,
+    /// Legend text of a classification background's classes [default: [`LLE_CLASSES`]].
+    pub classes: [&'a str; 2],
 }
 
 impl<'a> SampleOrder<'a> {
@@ -175,7 +189,14 @@ impl<'a> SampleOrder<'a> {
             n_initial,
             background,
             domain: None,
+            classes: LLE_CLASSES,
         }
+    }
+
+    /// Names a classification background's classes `≥ 0` and `< 0` in the legend.
+    pub fn with_classes(mut self, classes: [&'a str; 2]) -> Self {
+        self.classes = classes;
+        self
     }
 
     /// Sets the plotted box.
@@ -361,12 +382,17 @@ impl Figure for ClassificationMap<'_> {
             let mut entries = vec![
                 (
                     Glyph::Patch(CHAOTIC),
-                    format!("chaotic, LLE ≥ 0 ({:.1} %)", percent(n_chaotic, pts.len())),
+                    format!(
+                        "{} ({:.1} %)",
+                        self.classes[0],
+                        percent(n_chaotic, pts.len())
+                    ),
                 ),
                 (
                     Glyph::Patch(REGULAR),
                     format!(
-                        "regular, LLE < 0 ({:.1} %)",
+                        "{} ({:.1} %)",
+                        self.classes[1],
                         percent(pts.len() - n_chaotic, pts.len())
                     ),
                 ),
@@ -488,11 +514,11 @@ impl Figure for SampleOrder<'_> {
             if let Background::Classification { .. } = self.background {
                 entries.push((
                     Glyph::Patch(draw::lighten(CHAOTIC, 0.55)),
-                    "chaotic, LLE ≥ 0".into(),
+                    self.classes[0].into(),
                 ));
                 entries.push((
                     Glyph::Patch(draw::lighten(REGULAR, 0.55)),
-                    "regular, LLE < 0".into(),
+                    self.classes[1].into(),
                 ));
             }
             if let Background::Surface { .. } = self.background {

@@ -46,7 +46,7 @@ pub use curves::{
     Prediction, ReferenceLine, Series,
 };
 pub use font::{font_status, FontStatus, FONT_ENV, FONT_PATHS};
-pub use maps::{Background, ClassificationMap, ResponseSurface, SampleOrder};
+pub use maps::{Background, ClassificationMap, ResponseSurface, SampleOrder, LLE_CLASSES};
 
 /// Default image size in pixels (width, height).
 pub const DEFAULT_SIZE: (u32, u32) = (900, 700);

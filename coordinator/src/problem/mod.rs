@@ -12,13 +12,13 @@ mod presets;
 mod record;
 mod toml;
 
-pub use self::toml::from_toml;
+pub use self::toml::{from_file, from_toml};
 pub use names::{
     default_kernel, fit_objective_name, kernel_name, name_of, parse_crowding, parse_fit_objective,
     parse_kernel, parse_mode, parse_name, parse_nugget, parse_sampler, sampler_name, KrigingNugget,
 };
 pub use presets::{default_eval, preset, preset_eval, PAPER_SMALL_MU_MAP_STEP};
-pub use record::{problem_from_json, problem_to_json, ProblemRecord};
+pub use record::{problem_from_json, problem_to_json, ModelRecord, ProblemRecord};
 
 /// The quantity a study models.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -28,6 +28,9 @@ pub enum Qoi {
     StickingTime,
     /// Largest Lyapunov exponent: classification of its sign.
     Lle,
+    /// An output of the problem's own model ([`Problem::model`]): regression, or
+    /// classification at a level.
+    Model,
 }
 
 impl Qoi {
@@ -36,7 +39,33 @@ impl Qoi {
         match self {
             Qoi::StickingTime => "sticking_time",
             Qoi::Lle => "lle",
+            Qoi::Model => "model",
         }
+    }
+}
+
+/// What a problem over a model of its own file learns (README, "Your own simulator").
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelProblem {
+    /// The problem file, absolute: spawned workers read the model from it (`worker serve
+    /// --model FILE`), and `resume` reads it again (and refuses a changed model).
+    pub path: std::path::PathBuf,
+    /// The model: declaration, identity, box and fixed values.
+    pub file: worker::model::file::ModelFile,
+    /// The output learned.
+    pub output: String,
+    /// Classification of `output ≥ classify_at`; `None`: regression of `output`.
+    pub classify_at: Option<f64>,
+}
+
+impl ModelProblem {
+    /// Index of the learned output among the model's.
+    pub fn output_index(&self) -> Option<usize> {
+        self.file
+            .spec
+            .outputs
+            .iter()
+            .position(|o| *o == self.output)
     }
 }
 
@@ -136,6 +165,9 @@ pub struct Problem {
     /// Classification only: end the study before the budget once both classes have been
     /// sampled and the estimated misclassified share of the domain is below this.
     pub stop_at: Option<f64>,
+    /// A model of the problem's file instead of the oscillator (`qoi` is then
+    /// [`Qoi::Model`], `vary` and `base` are empty and `eval` unused).
+    pub model: Option<Box<ModelProblem>>,
 }
 
 /// Why a problem was rejected.
@@ -184,7 +216,7 @@ impl Problem {
             base: RawParams::default(),
             eval: default_eval(qoi),
             sampler: match qoi {
-                Qoi::Lle => SamplerKind::GuidedMiVor,
+                Qoi::Lle | Qoi::Model => SamplerKind::GuidedMiVor,
                 Qoi::StickingTime => SamplerKind::Eigf,
             },
             budget: 50,
@@ -201,12 +233,80 @@ impl Problem {
             kernel: default_kernel(qoi),
             search: SearchSettings::default(),
             stop_at: None,
+            model: None,
+        }
+    }
+
+    /// A problem over the model of a problem file: learn `output` (a regression, or the
+    /// classification `output ≥ classify_at`) over the file's `[vary]` box, with the study
+    /// defaults (guided MiVor or EIGF).
+    pub fn of_model(
+        path: std::path::PathBuf,
+        file: worker::model::file::ModelFile,
+        output: String,
+        classify_at: Option<f64>,
+    ) -> Self {
+        let mut p = Self::defaults(Qoi::Model);
+        p.name = file.spec.name.clone();
+        p.sampler = match classify_at {
+            Some(_) => SamplerKind::GuidedMiVor,
+            None => SamplerKind::Eigf,
+        };
+        p.reference_size = 5000 * file.vary.len().clamp(1, 3);
+        p.model = Some(Box::new(ModelProblem {
+            path,
+            file,
+            output,
+            classify_at,
+        }));
+        p
+    }
+
+    /// Whether the study classifies (the sign of the LLE, or a model's output against its
+    /// level) rather than regresses.
+    pub fn classifies(&self) -> bool {
+        match &self.model {
+            Some(m) => m.classify_at.is_some(),
+            None => self.qoi == Qoi::Lle,
+        }
+    }
+
+    /// The level of a classification: the class of a value `y` is `y ≥ threshold`. The
+    /// samplers and the surrogate see `y − threshold` (for the LLE, `y − 0`: `y` itself).
+    pub fn threshold(&self) -> f64 {
+        self.model
+            .as_ref()
+            .and_then(|m| m.classify_at)
+            .unwrap_or(0.0)
+    }
+
+    /// The name of the learned quantity: `lle`, `sticking_time` or the model's output.
+    pub fn output_name(&self) -> &str {
+        match &self.model {
+            Some(m) => &m.output,
+            None => self.qoi.as_str(),
+        }
+    }
+
+    /// Names of the varying parameters, in the order of a point's coordinates.
+    pub fn names(&self) -> Vec<String> {
+        match &self.model {
+            Some(m) => m.file.vary.iter().map(|v| v.0.clone()).collect(),
+            None => self.vary.iter().map(|v| v.0.as_str().to_owned()).collect(),
+        }
+    }
+
+    /// Number of varying parameters.
+    pub fn dim(&self) -> usize {
+        match &self.model {
+            Some(m) => m.file.vary.len(),
+            None => self.vary.len(),
         }
     }
 
     /// Checks every rule; called by the constructors, and again after command-line overrides.
     pub fn validate(&self) -> Result<(), ProblemError> {
-        if self.vary.is_empty() {
+        if self.dim() == 0 {
             return Err(setting("vary", "at least one parameter must vary"));
         }
         // The name becomes a directory name (studies/NAME-…) and a file name (caches).
@@ -226,6 +326,62 @@ impl Problem {
                     self.name
                 ),
             ));
+        }
+        match &self.model {
+            Some(m) => self.validate_model(m)?,
+            None => self.validate_oscillator()?,
+        }
+        self.validate_study()
+    }
+
+    /// The rules of a model's problem: its kind, its output and level, its box.
+    fn validate_model(&self, m: &ModelProblem) -> Result<(), ProblemError> {
+        if self.qoi != Qoi::Model || !self.vary.is_empty() {
+            return Err(setting(
+                "model",
+                "a model's problem varies the model's parameters only",
+            ));
+        }
+        if m.output_index().is_none() {
+            return Err(setting(
+                "learn.output",
+                format!(
+                    "{:?} is not an output of model {} (outputs: {})",
+                    m.output,
+                    m.file.spec.name,
+                    m.file.spec.outputs.join(", ")
+                ),
+            ));
+        }
+        if let Some(c) = m.classify_at {
+            if !c.is_finite() {
+                return Err(setting("learn.classify_at", format!("{c} is not finite")));
+            }
+        }
+        let d = m.file.vary.len();
+        if d > MAX_DIMENSIONS {
+            return Err(setting(
+                "vary",
+                format!("{d} parameters vary; at most {MAX_DIMENSIONS}"),
+            ));
+        }
+        if !self.classifies() && self.sampler.classifies() {
+            return Err(setting(
+                "sampler",
+                format!(
+                    "{} classifies; this problem has no learn.classify_at, so it needs a \
+                     regression sampler (eigf, mepe) or a one-shot design (tplhd, random)",
+                    crate::problem::sampler_name(self.sampler)
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The rules of an oscillator problem: its settings, its box and every corner of it.
+    fn validate_oscillator(&self) -> Result<(), ProblemError> {
+        if self.qoi == Qoi::Model {
+            return Err(setting("qoi", "\"model\" needs a [model] table"));
         }
         // The settings first: the per-point checks below use them.
         self.eval
@@ -320,6 +476,11 @@ impl Problem {
                 ),
             ));
         }
+        Ok(())
+    }
+
+    /// The rules of the study settings, whatever the model.
+    fn validate_study(&self) -> Result<(), ProblemError> {
         if self.budget > MAX_BUDGET {
             return Err(setting(
                 "budget",
@@ -352,10 +513,10 @@ impl Problem {
             return Err(setting("workers", "too many"));
         }
         if let Some(t) = self.stop_at {
-            if self.qoi != Qoi::Lle {
+            if !self.classifies() {
                 return Err(setting(
                     "stop_at",
-                    "the misclassified-share stopping rule needs a classification (LLE) study",
+                    "the misclassified-share stopping rule needs a classification study",
                 ));
             }
             if !(t > 0.0 && t < 0.5) {
@@ -369,7 +530,7 @@ impl Problem {
         if s.candidates_per_dim == 0 {
             return Err(setting("search.candidates_per_dim", "must be at least 1"));
         }
-        if s.local_starts > s.candidates_per_dim * self.vary.len() {
+        if s.local_starts > s.candidates_per_dim * self.dim() {
             return Err(setting(
                 "search.local_starts",
                 "cannot exceed the number of candidates (candidates_per_dim × dimensions)",
@@ -383,12 +544,18 @@ impl Problem {
 
     /// Lower bounds of the varying parameters.
     pub fn lower(&self) -> Vec<f64> {
-        self.vary.iter().map(|v| v.1).collect()
+        match &self.model {
+            Some(m) => m.file.vary.iter().map(|v| v.1).collect(),
+            None => self.vary.iter().map(|v| v.1).collect(),
+        }
     }
 
     /// Upper bounds of the varying parameters.
     pub fn upper(&self) -> Vec<f64> {
-        self.vary.iter().map(|v| v.2).collect()
+        match &self.model {
+            Some(m) => m.file.vary.iter().map(|v| v.2).collect(),
+            None => self.vary.iter().map(|v| v.2).collect(),
+        }
     }
 
     /// The full parameter set at a point of the box.
@@ -402,7 +569,24 @@ impl Problem {
 
     /// A canonical description of everything that determines reference values: varying
     /// parameters and bounds, fixed parameters, evaluation settings. Hashed for caches.
+    /// A model's key has its identity (name and fingerprint), its box and fixed values
+    /// instead: the reference grid holds every output, whichever the study learns.
     pub fn reference_key(&self, size: usize) -> String {
+        if let Some(m) = &self.model {
+            let f = &m.file;
+            let mut s = format!(
+                "model={}:{:016x};size={size};vary=",
+                f.id.name, f.id.fingerprint
+            );
+            for (n, lo, hi) in &f.vary {
+                s.push_str(&format!("{n}:{lo:e}:{hi:e},"));
+            }
+            s.push_str(";fixed=");
+            for (n, v) in &f.fixed {
+                s.push_str(&format!("{n}={v:e},"));
+            }
+            return s;
+        }
         let mut s = format!("qoi={};size={size};vary=", self.qoi.as_str());
         for (n, lo, hi) in &self.vary {
             s.push_str(&format!("{n}:{lo:e}:{hi:e},"));

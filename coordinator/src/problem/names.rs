@@ -56,7 +56,7 @@ impl KrigingNugget {
 /// uses it for the paper's rows).
 pub fn default_kernel(qoi: Qoi) -> Kernel {
     match qoi {
-        Qoi::StickingTime | Qoi::Lle => Kernel::Matern32Radial,
+        Qoi::StickingTime | Qoi::Lle | Qoi::Model => Kernel::Matern32Radial,
     }
 }
 

@@ -126,7 +126,7 @@ pub const PAPER_SMALL_MU_MAP_STEP: f64 = 0.0025;
 /// ([`EvalSettings::paper`]), which made the paper's maps.
 pub fn preset_eval(qoi: Qoi) -> EvalSettings {
     match qoi {
-        Qoi::StickingTime => EvalSettings::sticking_only(),
+        Qoi::StickingTime | Qoi::Model => EvalSettings::sticking_only(),
         Qoi::Lle => EvalSettings::paper(),
     }
 }
@@ -136,7 +136,7 @@ pub fn preset_eval(qoi: Qoi) -> EvalSettings {
 /// paper's; `lle_method = "paper"` selects that one).
 pub fn default_eval(qoi: Qoi) -> EvalSettings {
     match qoi {
-        Qoi::StickingTime => EvalSettings::sticking_only(),
+        Qoi::StickingTime | Qoi::Model => EvalSettings::sticking_only(),
         Qoi::Lle => EvalSettings::default(),
     }
 }

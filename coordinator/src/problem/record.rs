@@ -63,6 +63,26 @@ pub struct ProblemRecord {
     /// The paper's figures.
     #[serde(default)]
     pub paper: Option<PaperRecord>,
+    /// A model of the problem's file (absent: the oscillator, as before models).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model: Option<ModelRecord>,
+}
+
+/// A model problem as recorded: where its file is, the identity it had, what it learns.
+/// (Its box and fixed values are the record's `vary` and `base`.)
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelRecord {
+    /// The problem file, absolute.
+    pub path: String,
+    /// The model's name.
+    pub name: String,
+    /// Its fingerprint (16 hex digits).
+    pub fingerprint: String,
+    /// The learned output.
+    pub output: String,
+    /// The classification level, if it classifies.
+    #[serde(default)]
+    pub classify_at: Option<f64>,
 }
 
 fn literal_crowding() -> Crowding {
@@ -99,18 +119,24 @@ pub enum PaperRecord {
 
 impl From<&Problem> for ProblemRecord {
     fn from(p: &Problem) -> Self {
+        let (vary, base) = match &p.model {
+            Some(m) => (m.file.vary.clone(), m.file.fixed.iter().cloned().collect()),
+            None => (
+                p.vary
+                    .iter()
+                    .map(|(n, lo, hi)| (n.as_str().to_owned(), *lo, *hi))
+                    .collect(),
+                ParamName::ALL
+                    .iter()
+                    .filter_map(|&n| p.base.get(n).map(|v| (n.as_str().to_owned(), v)))
+                    .collect(),
+            ),
+        };
         Self {
             name: p.name.clone(),
             qoi: p.qoi,
-            vary: p
-                .vary
-                .iter()
-                .map(|(n, lo, hi)| (n.as_str().to_owned(), *lo, *hi))
-                .collect(),
-            base: ParamName::ALL
-                .iter()
-                .filter_map(|&n| p.base.get(n).map(|v| (n.as_str().to_owned(), v)))
-                .collect(),
+            vary,
+            base,
             eval: settings_to_wire(&p.eval),
             sampler: p.sampler,
             budget: p.budget,
@@ -145,13 +171,61 @@ impl From<&Problem> for ProblemRecord {
                     r2,
                 },
             }),
+            model: p.model.as_ref().map(|m| ModelRecord {
+                path: m.path.display().to_string(),
+                name: m.file.id.name.clone(),
+                fingerprint: format!("{:016x}", m.file.id.fingerprint),
+                output: m.output.clone(),
+                classify_at: m.classify_at,
+            }),
         }
+    }
+}
+
+impl ModelRecord {
+    /// The model problem back: its file read again, and refused if the model, its box or
+    /// its fixed values are no longer those the study was run with.
+    fn into_model(
+        self,
+        vary: &[(String, f64, f64)],
+        fixed: &BTreeMap<String, f64>,
+    ) -> Result<super::ModelProblem, String> {
+        let path = std::path::PathBuf::from(&self.path);
+        let file = worker::model::file::ModelFile::read(&path)
+            .map_err(|e| format!("the study's model: {e}"))?
+            .ok_or_else(|| format!("the study's model: {} has no [model] table", self.path))?;
+        let now = format!("{:016x}", file.id.fingerprint);
+        if file.id.name != self.name || now != self.fingerprint {
+            return Err(format!(
+                "the model of {} is no longer the one this study ran ({} {}, now {} {}): a \
+                 changed program or declaration is another model; start a new study, or \
+                 restore the model",
+                self.path, self.name, self.fingerprint, file.id.name, now
+            ));
+        }
+        let fixed_now: BTreeMap<String, f64> = file.fixed.iter().cloned().collect();
+        if file.vary != vary || &fixed_now != fixed {
+            return Err(format!(
+                "{}: its [vary] or [fixed] table differs from the study's (box {:?}, fixed \
+                 {:?}): a study continues over the box it started with",
+                self.path, vary, fixed
+            ));
+        }
+        Ok(super::ModelProblem {
+            path,
+            file,
+            output: self.output,
+            classify_at: self.classify_at,
+        })
     }
 }
 
 impl ProblemRecord {
     /// The problem, checked.
     pub fn into_problem(self) -> Result<Problem, String> {
+        if let Some(m) = self.model.clone() {
+            return self.into_model_problem(m);
+        }
         let vary = self
             .vary
             .iter()
@@ -205,7 +279,30 @@ impl ProblemRecord {
             kernel: self.kernel,
             search: self.search,
             stop_at: self.stop_at,
+            model: None,
         };
+        p.validate().map_err(|e| e.to_string())?;
+        Ok(p)
+    }
+
+    fn into_model_problem(self, m: ModelRecord) -> Result<Problem, String> {
+        let m = m.into_model(&self.vary, &self.base)?;
+        let mut p = Problem::of_model(m.path.clone(), m.file.clone(), m.output, m.classify_at);
+        p.name = self.name;
+        p.sampler = self.sampler;
+        p.budget = self.budget;
+        p.initial = self.initial;
+        p.seed = self.seed;
+        p.batch = self.batch;
+        p.workers = self.workers;
+        p.mode = self.mode;
+        p.reference_size = self.reference_size;
+        p.crowding = self.crowding;
+        p.nugget = self.nugget;
+        p.fit_objective = self.fit_objective;
+        p.kernel = self.kernel;
+        p.search = self.search;
+        p.stop_at = self.stop_at;
         p.validate().map_err(|e| e.to_string())?;
         Ok(p)
     }

@@ -11,6 +11,7 @@ use dynamics::lyapunov::{LyapunovSettings, OverrideError};
 use dynamics::params::ParamName;
 use serde::Deserialize;
 use std::collections::BTreeMap;
+use std::path::Path;
 
 /// Exactly two numbers, `[lower, upper]`. serde's fixed-size arrays let the TOML reader drop
 /// any numbers past the second (`[0.5, 0.7, 1.0]` became `[0.5, 0.7]`); this refuses them.
@@ -42,6 +43,17 @@ struct RawProblem {
     study: Option<RawStudy>,
     search: Option<RawSearch>,
     evaluation: Option<RawEvaluation>,
+    /// A model of the file's own (read by `worker::model::file`).
+    model: Option<toml::Value>,
+    learn: Option<RawLearn>,
+}
+
+/// What a model's problem learns.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLearn {
+    output: Option<String>,
+    classify_at: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -86,9 +98,37 @@ struct RawEvaluation {
     blocks: Option<usize>,
 }
 
-/// Reads a problem from TOML text.
+/// Reads a problem from TOML text (an oscillator problem: a `[model]` table needs the
+/// file's path, [`from_file`]).
 pub fn from_toml(text: &str) -> Result<Problem, ProblemError> {
+    parse(text, None)
+}
+
+/// Reads the problem file `path`: an oscillator problem, or one over the model of its
+/// `[model]` table (README, "Your own simulator").
+pub fn from_file(path: &Path) -> Result<Problem, ProblemError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| setting("file", format!("{}: {e}", path.display())))?;
+    parse(&text, Some(path))
+}
+
+fn parse(text: &str, path: Option<&Path>) -> Result<Problem, ProblemError> {
     let raw: RawProblem = toml::from_str(text)?;
+    if raw.model.is_some() {
+        let path = path.ok_or_else(|| {
+            setting(
+                "model",
+                "a [model] problem is read from its file (it names files beside it)",
+            )
+        })?;
+        return model_problem(raw, path);
+    }
+    if raw.learn.is_some() {
+        return Err(setting(
+            "learn",
+            "[learn] is for a problem over a [model]; an oscillator problem learns its qoi",
+        ));
+    }
     let mut p = match &raw.preset {
         Some(name) => preset(name)?,
         None => {
@@ -150,7 +190,69 @@ pub fn from_toml(text: &str) -> Result<Problem, ProblemError> {
         p.paper = None;
         p.reference_size = 5000 * p.vary.len().min(3);
     }
-    if let Some(s) = raw.study {
+    apply_study(&mut p, raw.study, raw.search)?;
+    if let Some(e) = raw.evaluation {
+        apply_evaluation(&mut p, e)?;
+    }
+    p.validate()?;
+    Ok(p)
+}
+
+/// A problem over the model of the file's `[model]` table: its box and fixed values are the
+/// file's (read by `worker::model::file`, as the workers read them), `[learn]` names the
+/// output and the classification level.
+fn model_problem(raw: RawProblem, path: &Path) -> Result<Problem, ProblemError> {
+    for (given, key) in [
+        (raw.preset.is_some(), "preset"),
+        (raw.qoi.is_some(), "qoi"),
+        (raw.evaluation.is_some(), "[evaluation]"),
+    ] {
+        if given {
+            return Err(setting(
+                "model",
+                format!("{key} is for the oscillator; a [model] problem has none"),
+            ));
+        }
+    }
+    let file = worker::model::file::ModelFile::read(path)
+        .map_err(|e| setting("model", e.detail))?
+        .ok_or_else(|| setting("model", "no [model] table"))?;
+    let learn = raw.learn.unwrap_or(RawLearn {
+        output: None,
+        classify_at: None,
+    });
+    let output = match (learn.output, &file.spec.outputs[..]) {
+        (Some(o), _) => o,
+        (None, [only]) => only.clone(),
+        (None, all) => {
+            return Err(setting(
+                "learn.output",
+                format!(
+                    "the model has {} outputs ({}): name the one to learn",
+                    all.len(),
+                    all.join(", ")
+                ),
+            ))
+        }
+    };
+    let absolute = std::fs::canonicalize(path)
+        .map_err(|e| setting("file", format!("{}: {e}", path.display())))?;
+    let mut p = Problem::of_model(absolute, file, output, learn.classify_at);
+    if let Some(n) = raw.name {
+        p.name = n;
+    }
+    apply_study(&mut p, raw.study, raw.search)?;
+    p.validate()?;
+    Ok(p)
+}
+
+/// The `[study]` and `[search]` tables, whatever the model.
+fn apply_study(
+    p: &mut Problem,
+    study: Option<RawStudy>,
+    search: Option<RawSearch>,
+) -> Result<(), ProblemError> {
+    if let Some(s) = study {
         if let Some(v) = s.sampler {
             p.sampler = parse_sampler(&v)?;
         }
@@ -191,14 +293,19 @@ pub fn from_toml(text: &str) -> Result<Problem, ProblemError> {
             p.stop_at = s.stop_at;
         }
     }
-    if let Some(s) = raw.search {
+    if let Some(s) = search {
         let t = &mut p.search;
         t.candidates_per_dim = s.candidates_per_dim.unwrap_or(t.candidates_per_dim);
         t.local_starts = s.local_starts.unwrap_or(t.local_starts);
         t.local_evaluations = s.local_evaluations.unwrap_or(t.local_evaluations);
         t.vertex_seeds = s.vertex_seeds.unwrap_or(t.vertex_seeds);
     }
-    if let Some(e) = raw.evaluation {
+    Ok(())
+}
+
+/// The `[evaluation]` table of an oscillator problem.
+fn apply_evaluation(p: &mut Problem, e: RawEvaluation) -> Result<(), ProblemError> {
+    {
         let ev = &mut p.eval;
         if let Some(v) = e.rtol {
             ev.solver.rtol = v;
@@ -257,6 +364,5 @@ pub fn from_toml(text: &str) -> Result<Problem, ProblemError> {
             }
         }
     }
-    p.validate()?;
-    Ok(p)
+    Ok(())
 }

@@ -41,7 +41,7 @@ pub(super) fn write_plots(
         convergence_figure(p, dir, out)?;
     }
     let model = sampler.surrogate();
-    match p.vary.len() {
+    match p.dim() {
         1 => curve_figure(p, dir, out, reference, model),
         2 => map_figures(p, dir, out, reference, model),
         _ => Ok(()),
@@ -49,10 +49,28 @@ pub(super) fn write_plots(
 }
 
 /// The quantity's axis label.
-fn quantity_label(p: &Problem) -> &'static str {
+fn quantity_label(p: &Problem) -> String {
     match p.qoi {
-        Qoi::Lle => "LLE [1/s]",
-        Qoi::StickingTime => "sticking time [s]",
+        Qoi::Lle => "LLE [1/s]".into(),
+        Qoi::StickingTime => "sticking time [s]".into(),
+        Qoi::Model => p.output_name().to_owned(),
+    }
+}
+
+/// The axis label of varying parameter `j`: with its unit for the oscillator's, the
+/// model's own name for a model's.
+fn parameter_label(p: &Problem, j: usize) -> String {
+    match &p.model {
+        Some(m) => m.file.vary[j].0.clone(),
+        None => axis_label(p.vary[j].0),
+    }
+}
+
+/// The class rule as text: `LLE ≥ 0`, or `f ≥ 40` for a model's output.
+fn class_rule(p: &Problem) -> String {
+    match &p.model {
+        Some(m) => format!("{} ≥ {}", m.output, p.threshold()),
+        None => "LLE ≥ 0".into(),
     }
 }
 
@@ -62,16 +80,17 @@ fn convergence_figure(p: &Problem, dir: &Path, out: &StudyOutcome) -> Result<(),
     use crate::plot::{Convergence, Figure, Labels, ReferenceLine, Series};
     let ns: Vec<usize> = out.convergence.iter().map(|c| c.0).collect();
     // Two measures per quantity, each with the paper's value if it has one.
-    type Measure = (&'static str, fn(&Score) -> f64);
+    type Measure = (String, fn(&Score) -> f64);
+    let rule = class_rule(p);
     let (measures, paper, ylabel, unit, log_y): ([Measure; 2], Option<[f64; 2]>, _, _, _) =
-        match p.qoi {
-            Qoi::Lle => (
+        match p.classifies() {
+            true => (
                 [
-                    ("a_p(LLE ≥ 0)", |s| match s {
+                    (format!("a_p({rule})"), |s| match s {
                         Score::Class(c) => c.positive.map_or(f64::NAN, |v| 100.0 * v),
                         Score::Regression(_) => f64::NAN,
                     }),
-                    ("a_p(LLE < 0)", |s| match s {
+                    (format!("a_p({})", rule.replace('≥', "<")), |s| match s {
                         Score::Class(c) => c.negative.map_or(f64::NAN, |v| 100.0 * v),
                         Score::Regression(_) => f64::NAN,
                     }),
@@ -86,13 +105,13 @@ fn convergence_figure(p: &Problem, dir: &Path, out: &StudyOutcome) -> Result<(),
                 "%",
                 false,
             ),
-            Qoi::StickingTime => (
+            false => (
                 [
-                    ("MAE", |s| match s {
+                    ("MAE".into(), |s| match s {
                         Score::Regression(r) => r.mae,
                         Score::Class(_) => f64::NAN,
                     }),
-                    ("RMSE", |s| match s {
+                    ("RMSE".into(), |s| match s {
                         Score::Regression(r) => r.rmse,
                         Score::Class(_) => f64::NAN,
                     }),
@@ -101,8 +120,12 @@ fn convergence_figure(p: &Problem, dir: &Path, out: &StudyOutcome) -> Result<(),
                     Some(PaperFigures::Regression { mae, rmse, .. }) => Some([mae, rmse]),
                     _ => None,
                 },
-                "error on the reference set [s]",
-                "s",
+                if p.model.is_some() {
+                    "error on the reference set"
+                } else {
+                    "error on the reference set [s]"
+                },
+                if p.model.is_some() { "" } else { "s" },
                 true,
             ),
         };
@@ -110,7 +133,7 @@ fn convergence_figure(p: &Problem, dir: &Path, out: &StudyOutcome) -> Result<(),
         .iter()
         .map(|(name, f)| {
             let values: Vec<f64> = out.convergence.iter().map(|c| f(&c.1)).collect();
-            Series::single(*name, &ns, &values)
+            Series::single(name, &ns, &values)
         })
         .collect::<Result<Vec<_>, _>>()?;
     let refs: Vec<ReferenceLine> = paper
@@ -158,17 +181,19 @@ fn curve_figure(
     let refpts: Vec<[f64; 2]> = reference
         .map(|r| r.x.iter().zip(&r.y).map(|(x, y)| [x[0], *y]).collect())
         .unwrap_or_default();
-    let (lo, hi) = (p.vary[0].1, p.vary[0].2);
+    let (lo, hi) = (p.lower()[0], p.upper()[0]);
     let grid: Vec<Vec<f64>> = (0..=400)
         .map(|i| vec![lo + (hi - lo) * i as f64 / 400.0])
         .collect();
+    // The surrogate learns `y − level`: shown on the quantity's own scale.
+    let level = p.threshold();
     let pred: Vec<Prediction> = match model.predict_many(&grid) {
         Ok((m, v)) => grid
             .iter()
             .zip(m.iter().zip(&v))
             .map(|(x, (m, v))| Prediction {
                 x: x[0],
-                mean: *m,
+                mean: *m + level,
                 sd: v.max(0.0).sqrt(),
             })
             .collect(),
@@ -177,8 +202,8 @@ fn curve_figure(
     LleCurve {
         labels: Labels::new(
             format!("{}: {} with the metamodel", p.name, qname),
-            axis_label(p.vary[0].0),
-            qname,
+            parameter_label(p, 0),
+            &qname,
         ),
         reference: &refpts,
         metamodel: &pred,
@@ -203,9 +228,16 @@ fn map_figures(
     };
     let qname = quantity_label(p);
     let n_init = p.initial.min(out.samples.len());
-    let dom = ((p.vary[0].1, p.vary[0].2), (p.vary[1].1, p.vary[1].2));
-    let (xl, yl) = (axis_label(p.vary[0].0), axis_label(p.vary[1].0));
+    let (lower, upper) = (p.lower(), p.upper());
+    let dom = ((lower[0], upper[0]), (lower[1], upper[1]));
+    let (xl, yl) = (parameter_label(p, 0), parameter_label(p, 1));
     let samples: Vec<[f64; 2]> = out.samples.iter().map(|s| [s.x[0], s.x[1]]).collect();
+    let rule = class_rule(p);
+    let names = match &p.model {
+        Some(_) => [rule.clone(), rule.replace('≥', "<")],
+        None => crate::plot::LLE_CLASSES.map(String::from),
+    };
+    let classes = [names[0].as_str(), names[1].as_str()];
     // The samples by insertion order over `bg` (the reference, if any).
     let samples_plot = |bg: Background<'_>| {
         SampleOrder::new(
@@ -214,6 +246,7 @@ fn map_figures(
             n_init,
             bg,
         )
+        .with_classes(classes)
         .with_domain(dom)
         .save(&dir.join("samples"))
     };
@@ -226,28 +259,36 @@ fn map_figures(
                 .collect();
         ResponseSurface::new(
             Labels::new(format!("{}: reference {}", p.name, qname), &xl, &yl),
-            qname,
+            &qname,
             &pts3,
         )
         .with_domain(dom)
         .save(&dir.join("reference-surface"))?;
         let predicted = model.predict_many(&r.x).map(|(m, _)| m).ok();
-        match p.qoi {
-            Qoi::Lle => {
+        if p.classifies() {
+            // Classes by sign, of the values less the level (the surrogate's scale).
+            let level = p.threshold();
+            let values: Vec<f64> = r.y.iter().map(|y| y - level).collect();
+            {
                 ClassificationMap::new(
                     Labels::new(
-                        format!("{}: reference classification (red: LLE ≥ 0)", p.name),
+                        format!(
+                            "{}: reference classification (red: {})",
+                            p.name,
+                            class_rule(p)
+                        ),
                         &xl,
                         &yl,
                     ),
                     &pts,
-                    &r.y,
+                    &values,
                 )
+                .with_classes(classes)
                 .with_domain(dom)
                 .save(&dir.join("reference-classification"))?;
                 samples_plot(Background::Classification {
                     points: &pts,
-                    values: &r.y,
+                    values: &values,
                 })?;
                 if let Some(pr) = &predicted {
                     ClassificationMap::metamodel(
@@ -258,21 +299,23 @@ fn map_figures(
                         ),
                         &pts,
                         pr,
-                        &r.y,
+                        &values,
                     )
+                    .with_classes(classes)
                     .with_samples(&samples)
                     .with_domain(dom)
                     .save(&dir.join("metamodel-classification"))?;
                 }
             }
-            Qoi::StickingTime => {
+        } else {
+            {
                 samples_plot(Background::Surface { points: &pts3 })?;
                 if let Some(pr) = &predicted {
                     let m3: Vec<[f64; 3]> =
                         r.x.iter().zip(pr).map(|(x, y)| [x[0], x[1], *y]).collect();
                     ResponseSurface::new(
                         Labels::new(format!("{}: metamodel {}", p.name, qname), &xl, &yl),
-                        qname,
+                        &qname,
                         &m3,
                     )
                     .with_samples(&samples)

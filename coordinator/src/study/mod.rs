@@ -300,6 +300,8 @@ struct Runner<'a> {
     share_points: Vec<f64>,
     /// The evaluation settings in their wire form, sent with every task.
     wire_settings: protocol::messages::EvalSettings,
+    /// The reference values less the classification level (regression: the values).
+    reference_y: Vec<f64>,
 }
 
 /// Runs a new study of `p` in `run.dir` (which must not hold a journal yet).

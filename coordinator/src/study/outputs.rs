@@ -37,19 +37,38 @@ pub(super) fn write_outputs(
     sampler: &dyn Sampler,
 ) -> Result<(), StudyError> {
     use std::fmt::Write as _;
-    let names: Vec<&str> = p.vary.iter().map(|v| v.0.as_str()).collect();
+    let names = p.names();
     // LLE studies: the class is the paper's rule (λ1 ≥ 0, what a_p scores); beside it the
-    // standard error and the verdict with its interval and margin.
+    // standard error and the verdict with its interval and margin. A model's: the class is
+    // `output ≥ level`; beside it the learned output's standard error (if the model gives
+    // one) and the model's other outputs.
     let lle_extra = p.qoi == Qoi::Lle;
-    let mut s = format!(
-        "order,id,batch,{},{},class,initial{}\n",
-        names.join(","),
-        p.qoi.as_str(),
-        if lle_extra {
-            ",lle_uncertainty,verdict"
-        } else {
-            ""
+    let others: Vec<&str> = p.model.as_ref().map_or_else(Vec::new, |m| {
+        m.file
+            .spec
+            .outputs
+            .iter()
+            .filter(|o| **o != m.output)
+            .map(String::as_str)
+            .collect()
+    });
+    let extra = if lle_extra {
+        ",lle_uncertainty,verdict".to_owned()
+    } else if p.model.is_some() {
+        let mut e = format!(",{}_uncertainty", p.output_name());
+        for o in &others {
+            e.push(',');
+            e.push_str(o);
         }
+        e
+    } else {
+        String::new()
+    };
+    let level = p.threshold();
+    let mut s = format!(
+        "order,id,batch,{},{},class,initial{extra}\n",
+        names.join(","),
+        p.output_name(),
     );
     for (i, smp) in out.samples.iter().enumerate() {
         let xs: Vec<String> = smp.x.iter().map(|v| v.to_string()).collect();
@@ -60,12 +79,18 @@ pub(super) fn write_outputs(
             smp.batch,
             xs.join(","),
             smp.y,
-            u8::from(smp.y >= 0.0),
+            u8::from(smp.y >= level),
             u8::from(i < p.initial)
         );
         if lle_extra {
             let (se, verdict) = sample_verdict(p, smp);
             let _ = write!(s, ",{se},{verdict}");
+        } else if p.model.is_some() {
+            let cell = |v: &Value| v.as_f64().map_or_else(String::new, |v| v.to_string());
+            let _ = write!(s, ",{}", cell(&smp.record["uncertainty"][p.output_name()]));
+            for o in &others {
+                let _ = write!(s, ",{}", cell(&smp.record["outputs"][*o]));
+            }
         }
         s.push('\n');
     }
@@ -75,9 +100,10 @@ pub(super) fn write_outputs(
             .map_err(|e| out_err(&path, format!("{e:#}")))
     };
     write("samples.csv", &s)?;
-    let mut c = String::from(match p.qoi {
-        Qoi::Lle => "samples,ap_positive,ap_negative,misclassified_share\n",
-        Qoi::StickingTime => "samples,mae,rmse,rmae,r2\n",
+    let mut c = String::from(if p.classifies() {
+        "samples,ap_positive,ap_negative,misclassified_share\n"
+    } else {
+        "samples,mae,rmse,rmae,r2\n"
     });
     let share_at = |n: usize| {
         out.shares
@@ -85,7 +111,7 @@ pub(super) fn write_outputs(
             .find(|s| s.0 == n)
             .map_or(String::new(), |s| s.1.to_string())
     };
-    if p.qoi == Qoi::Lle && out.convergence.is_empty() {
+    if p.classifies() && out.convergence.is_empty() {
         // No reference: the share estimate alone.
         for (n, share, _) in &out.shares {
             let _ = writeln!(c, "{n},,,{share}");
@@ -143,12 +169,12 @@ pub fn write_summary(p: &Problem, dir: &Path, finals: &[Option<Score>]) -> Resul
     let pick = |f: &dyn Fn(&Score) -> Option<f64>| -> Vec<f64> {
         finals.iter().flatten().filter_map(f).collect()
     };
-    let summary = match p.qoi {
-        Qoi::Lle => json!({
+    let summary = match p.classifies() {
+        true => json!({
             "ap_positive": stats(pick(&|s| match s { Score::Class(c) => c.positive.map(|v| 100.0 * v), _ => None })),
             "ap_negative": stats(pick(&|s| match s { Score::Class(c) => c.negative.map(|v| 100.0 * v), _ => None })),
         }),
-        Qoi::StickingTime => json!({
+        false => json!({
             "mae": stats(pick(&|s| match s { Score::Regression(r) => Some(r.mae), _ => None })),
             "rmse": stats(pick(&|s| match s { Score::Regression(r) => Some(r.rmse), _ => None })),
             "rmae": stats(pick(&|s| match s { Score::Regression(r) => Some(r.rmae), _ => None })),

@@ -1,7 +1,7 @@
 //! The journal as the study reads it back: results and failures by id and the proposed
 //! batches, and the record a worker's result is journaled as.
 
-use crate::problem::Qoi;
+use crate::problem::Problem;
 use protocol::messages::{Outcome, TaskResult};
 use serde_json::{json, Value};
 use std::collections::HashMap;
@@ -20,7 +20,8 @@ impl Journaled {
     /// points of `dim` numbers, every result or failure for a proposed id at exactly the
     /// proposed point, and a result's quantity a number. A journal edited or mixed from two
     /// studies is refused with the line at fault, not replayed into other samples.
-    pub(super) fn read(journal: &[Value], dim: usize, qoi: Qoi) -> Result<Self, String> {
+    pub(super) fn read(journal: &[Value], p: &Problem) -> Result<Self, String> {
+        let dim = p.dim();
         let mut known = HashMap::new();
         let mut proposals = Vec::new();
         let mut proposed: HashMap<u64, Vec<f64>> = HashMap::new();
@@ -46,17 +47,14 @@ impl Journaled {
                         ));
                     }
                     if rec["kind"] == "result" {
-                        let field = match qoi {
-                            Qoi::Lle => "lle",
-                            Qoi::StickingTime => "sticking_time",
-                        };
+                        let field = p.output_name();
+                        let v = learned(rec, p);
                         // `null`: a non-finite value as JSON writes it, which the live
                         // run observed as a failed evaluation, and so does the replay.
-                        if !(rec[field].is_number() || rec[field].is_null()) {
+                        if !(v.is_number() || v.is_null()) {
                             return Err(format!(
-                                "line {line}: the result of id {id} has {field} = {}, not a \
+                                "line {line}: the result of id {id} has {field} = {v}, not a \
                                  number",
-                                rec[field]
                             ));
                         }
                     }
@@ -102,9 +100,45 @@ fn parse_points(rec: &Value, dim: usize) -> Option<Vec<(u64, Vec<f64>)>> {
         .collect()
 }
 
-/// The journal record of a worker's result.
-pub fn result_record(r: &TaskResult, x: &[f64]) -> Value {
+/// The learned quantity of a result record: `lle` or `sticking_time` of the oscillator's,
+/// `outputs.NAME` of a model's (`null` if absent).
+pub(super) fn learned<'a>(rec: &'a Value, p: &Problem) -> &'a Value {
+    match &p.model {
+        Some(m) => &rec["outputs"][&m.output],
+        None => &rec[p.qoi.as_str()],
+    }
+}
+
+/// The journal record of a worker's result; `outputs` names a model's outputs (`None`: the
+/// oscillator).
+pub fn result_record(r: &TaskResult, x: &[f64], outputs: Option<&[String]>) -> Value {
+    if let (Some(names), Outcome::Outputs(o)) = (outputs, &r.outcome) {
+        if o.len() != names.len() {
+            return json!({
+                "kind": "failed", "id": r.task_id, "x": x, "attempts": r.attempt,
+                "reason": format!("{} outputs where the model has {}", o.len(), names.len()),
+            });
+        }
+        let values: serde_json::Map<String, Value> = names
+            .iter()
+            .zip(o)
+            .map(|(n, v)| (n.clone(), json!(v.value)))
+            .collect();
+        let se: serde_json::Map<String, Value> = names
+            .iter()
+            .zip(o)
+            .filter_map(|(n, v)| v.uncertainty.map(|u| (n.clone(), json!(u))))
+            .collect();
+        return json!({
+            "kind": "result", "id": r.task_id, "x": x, "outputs": values, "uncertainty": se,
+            "attempt": r.attempt, "worker": r.worker_id, "seconds": r.seconds,
+        });
+    }
     match &r.outcome {
+        Outcome::Values(_) if outputs.is_some() => json!({
+            "kind": "failed", "id": r.task_id, "x": x, "attempts": r.attempt,
+            "reason": "the oscillator's values for a model's point",
+        }),
         Outcome::Values(v) => {
             let l = v.lyapunov.as_ref();
             json!({
@@ -121,7 +155,8 @@ pub fn result_record(r: &TaskResult, x: &[f64]) -> Value {
             "kind": "failed", "id": r.task_id, "x": x, "attempts": r.attempt,
             "reason": format!("{:?}: {}", e.kind, e.message),
         }),
-        // Only the oscillator's workers are admitted to an oscillator study.
+        // Only the oscillator's workers are admitted to an oscillator study, and a model's
+        // answer its outputs.
         Outcome::Outputs(_) => json!({
             "kind": "failed", "id": r.task_id, "x": x, "attempts": r.attempt,
             "reason": "a model's outputs for an oscillator point",
@@ -142,7 +177,7 @@ mod tests {
                               "points": [{"id": 0, "x": [0.5, 0.1]}, {"id": 1, "x": [0.7, 0.2]}]});
         let result = |id: u64, x: Value, lle: Value| json!({"kind": "result", "id": id, "x": x, "lle": lle, "sticking_time": 1.0});
         let ok = [proposal.clone(), result(0, json!([0.5, 0.1]), json!(-0.1))];
-        let j = Journaled::read(&ok, 2, Qoi::Lle).unwrap();
+        let j = Journaled::read(&ok, &crate::problem::preset("P2").unwrap()).unwrap();
         assert_eq!((j.known.len(), j.proposals.len()), (1, 1));
         for (records, cause) in [
             (
@@ -171,7 +206,7 @@ mod tests {
             ),
             (vec![json!({"kind": "oops"})], "unknown kind"),
         ] {
-            let e = Journaled::read(&records, 2, Qoi::Lle)
+            let e = Journaled::read(&records, &crate::problem::preset("P2").unwrap())
                 .err()
                 .unwrap_or_default();
             assert!(e.contains(cause), "{cause}: {e}");

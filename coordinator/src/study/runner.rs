@@ -7,7 +7,7 @@ use super::{build_sampler, replay, Runner, Sample, Score, StudyError, StudyOutco
 use crate::dispatch::{Completion, Dispatcher, Job};
 use crate::journal::Journal;
 use crate::metrics::{class_accuracy, regression_errors};
-use crate::problem::{Mode, Problem, Qoi};
+use crate::problem::{Mode, Problem};
 use serde_json::{json, Value};
 use std::collections::HashMap;
 use std::time::Duration;
@@ -51,16 +51,26 @@ impl<'a> Runner<'a> {
             failed_now: 0,
             fresh_ids: Default::default(),
             wire_settings: settings_to_wire(&p.eval),
-            share_points: match p.qoi {
-                Qoi::Lle => crate::sampling::share_points(&p.lower(), &p.upper()),
-                Qoi::StickingTime => Vec::new(),
+            share_points: if p.classifies() {
+                crate::sampling::share_points(&p.lower(), &p.upper())
+            } else {
+                Vec::new()
             },
+            // The surrogate learns `y − level`: the reference is scored on the same scale.
+            reference_y: run.reference.as_ref().map_or_else(Vec::new, |r| {
+                let c = p.threshold();
+                r.y.iter().map(|y| y - c).collect()
+            }),
         })
     }
 
     pub(super) fn dispatcher(&mut self) -> Result<&mut Dispatcher, StudyError> {
         if self.dispatcher.is_none() {
-            self.dispatcher = Some(Dispatcher::start(&self.run.ns, self.run.dispatch.clone())?);
+            let mut cfg = self.run.dispatch.clone();
+            if let Some(m) = &self.p.model {
+                cfg.serve_model(&m.file, &m.path);
+            }
+            self.dispatcher = Some(Dispatcher::start(&self.run.ns, cfg)?);
         }
         self.dispatcher.as_mut().ok_or(StudyError::NoWorkers(0))
     }
@@ -72,11 +82,9 @@ impl<'a> Runner<'a> {
     /// The main loop; `journal` holds the records of an interrupted run to replay.
     pub(super) fn main_loop(&mut self, journal: &[Value]) -> Result<(), StudyError> {
         let journaled =
-            replay::Journaled::read(journal, self.p.vary.len(), self.p.qoi).map_err(|detail| {
-                StudyError::Resume {
-                    path: self.run.dir.join("journal.jsonl"),
-                    detail,
-                }
+            replay::Journaled::read(journal, self.p).map_err(|detail| StudyError::Resume {
+                path: self.run.dir.join("journal.jsonl"),
+                detail,
             })?;
         match self.p.mode {
             Mode::Sync => self.sync_loop(journaled),
@@ -86,6 +94,13 @@ impl<'a> Runner<'a> {
 
     /// Hands the evaluation of point `x` under `id` to the workers.
     pub(super) fn submit(&mut self, id: u64, x: &[f64]) -> Result<(), StudyError> {
+        if let Some(m) = &self.p.model {
+            // Below the task timeout: a hung program costs its evaluation, not its worker.
+            let timeout = self.run.dispatch.limits.task_timeout.mul_f64(0.9);
+            let job = Job::model(id, m.file.id.clone(), m.file.vector(x), timeout);
+            self.dispatcher()?.submit(job);
+            return Ok(());
+        }
         let params = self.p.params_at(x).map_err(|e| StudyError::Output {
             path: self.run.dir.clone(),
             detail: format!("proposal {id}: {e}"),
@@ -130,7 +145,11 @@ impl<'a> Runner<'a> {
     pub(super) fn record_of(&self, c: &Completion, xs: &HashMap<u64, Vec<f64>>) -> Value {
         let x = xs.get(&c.id()).cloned().unwrap_or_default();
         match c {
-            Completion::Done { result } => replay::result_record(result, &x),
+            Completion::Done { result } => replay::result_record(
+                result,
+                &x,
+                self.p.model.as_ref().map(|m| &m.file.spec.outputs[..]),
+            ),
             Completion::Failed {
                 id,
                 attempts,
@@ -147,14 +166,13 @@ impl<'a> Runner<'a> {
         x: &[f64],
         rec: Value,
     ) -> Result<(), StudyError> {
-        let y = match self.p.qoi {
-            Qoi::Lle => rec["lle"].as_f64(),
-            Qoi::StickingTime => rec["sticking_time"].as_f64(),
-        };
+        let y = replay::learned(&rec, self.p).as_f64();
         let Some(y) = y.filter(|_| rec["kind"] == "result") else {
             return self.observe_failure(x, &rec);
         };
-        self.sampler.observe(x, y)?;
+        // The samplers classify by sign: they see the value less the level (for the LLE,
+        // the value itself: `y − 0` is `y`, bit for bit).
+        self.sampler.observe(x, y - self.p.threshold())?;
         self.outcome.samples.push(Sample {
             id,
             batch: self.batch_no,
@@ -165,7 +183,7 @@ impl<'a> Runner<'a> {
         if let Some(score) = self.score()? {
             self.outcome.convergence.push((self.observed(), score));
         }
-        if self.p.qoi == Qoi::Lle {
+        if self.p.classifies() {
             if let Some(model) = self.sampler.surrogate().model() {
                 let share = crate::sampling::misclassified_share(model, &self.share_points)?;
                 let ys = self.sampler.values();
@@ -240,11 +258,14 @@ impl<'a> Runner<'a> {
             return Ok(None);
         }
         let (mean, _) = s.predict_many(&reference.x)?;
-        Ok(match self.p.qoi {
-            Qoi::Lle => class_accuracy(&reference.y, &mean).ok().map(Score::Class),
-            Qoi::StickingTime => regression_errors(&reference.y, &mean)
+        Ok(if self.p.classifies() {
+            class_accuracy(&self.reference_y, &mean)
                 .ok()
-                .map(Score::Regression),
+                .map(Score::Class)
+        } else {
+            regression_errors(&self.reference_y, &mean)
+                .ok()
+                .map(Score::Regression)
         })
     }
 

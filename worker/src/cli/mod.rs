@@ -353,9 +353,22 @@ fn eval_model(a: EvalModelArgs) -> Result<(), CliError> {
     let timeout = std::time::Duration::from_secs_f64(a.timeout);
     let outputs = evaluate_checked(&mut model, &a.at, Some(timeout))
         .map_err(|f| run_err(anyhow::anyhow!("the evaluation failed: {}", f.message())))?;
-    let spec = crate::model::Model::spec(&model);
+    println!(
+        "{}",
+        outputs_json(crate::model::Model::spec(&model), &a.at, &outputs)
+    );
+    Ok(())
+}
+
+/// `{"params": {NAME: value}, "outputs": {NAME: {"value", "uncertainty"?}}}` of one
+/// evaluation.
+fn outputs_json(
+    spec: &crate::model::Spec,
+    at: &[f64],
+    outputs: &[crate::model::Output],
+) -> serde_json::Value {
     let mut out = serde_json::Map::new();
-    for (name, o) in spec.outputs.iter().zip(&outputs) {
+    for (name, o) in spec.outputs.iter().zip(outputs) {
         let mut v = serde_json::Map::new();
         v.insert("value".into(), o.value.into());
         if let Some(u) = o.uncertainty {
@@ -364,15 +377,143 @@ fn eval_model(a: EvalModelArgs) -> Result<(), CliError> {
         out.insert(name.clone(), serde_json::Value::Object(v));
     }
     let mut params = serde_json::Map::new();
-    for (name, x) in spec.params.iter().zip(&a.at) {
+    for (name, x) in spec.params.iter().zip(at) {
         params.insert(name.clone(), (*x).into());
     }
-    let doc = serde_json::json!({ "params": params, "outputs": out });
-    println!("{doc}");
-    Ok(())
+    serde_json::json!({ "params": params, "outputs": out })
 }
 
+/// Makes the in-process model of a worker binary of the user's own ([`crate::model::serve_model`]).
+pub type MakeModel = std::sync::Arc<dyn Fn() -> Box<dyn crate::model::Model> + Send + Sync>;
+
 fn serve(a: ServeArgs) -> Result<(), CliError> {
+    serve_with(a, None)
+}
+
+/// The model source of `worker serve --model FILE` (`own`: the in-process model of a
+/// worker binary of the user's own, which FILE must name).
+fn model_source(
+    path: &Path,
+    own: Option<MakeModel>,
+) -> Result<crate::serve::ModelSource, CliError> {
+    use crate::model::file::{ModelFile, Runs};
+    let file = ModelFile::read(path)
+        .map_err(usage)?
+        .ok_or_else(|| usage(anyhow::anyhow!("{} has no [model] table", path.display())))?;
+    tracing::info!(model = %file.id.name, fingerprint = %format!("{:016x}", file.id.fingerprint), "serving a model");
+    match (&file.runs, own) {
+        (Runs::Command(_), None) => {
+            let guard = std::env::current_exe().ok();
+            Ok(crate::serve::ModelSource::new(file.id.clone(), move || {
+                file.model(guard.clone())
+                    .map(|m| Box::new(m) as Box<dyn crate::model::Model>)
+            }))
+        }
+        (Runs::Worker(bin), None) => Err(usage(anyhow::anyhow!(
+            "{}: model {} is served by its own worker binary: run `{} serve --model {} …` \
+             instead of `worker serve`",
+            path.display(),
+            file.spec.name,
+            bin.display(),
+            path.display()
+        ))),
+        (Runs::Command(_), Some(_)) => Err(usage(anyhow::anyhow!(
+            "{}: its [model] runs a command; this binary serves its own model (a [model] table \
+             with worker = \"…\" names it)",
+            path.display()
+        ))),
+        (Runs::Worker(bin), Some(make)) => {
+            let mine = make();
+            let spec = mine.spec();
+            if spec.params != file.spec.params || spec.outputs != file.spec.outputs {
+                return Err(usage(anyhow::anyhow!(
+                    "{}: worker = {} declares parameters ({}) and outputs ({}), but this binary's \
+                     model takes ({}) and gives ({}): the file names another binary",
+                    path.display(),
+                    bin.display(),
+                    file.spec.params.join(", "),
+                    file.spec.outputs.join(", "),
+                    spec.params.join(", "),
+                    spec.outputs.join(", ")
+                )));
+            }
+            Ok(crate::serve::ModelSource::new(file.id.clone(), move || {
+                Ok(make())
+            }))
+        }
+    }
+}
+
+/// A worker binary of the user's own: `serve` (as `worker serve`, its model in-process),
+/// `describe` (the declaration, as JSON), `eval --at` (one point, as JSON).
+#[derive(Debug, Parser)]
+#[command(
+    about = "A worker of a model of your own (built with worker::model::serve_model): the \
+             coordinator starts it as `BIN serve --model FILE …` for a problem file whose [model] \
+             table says worker = \"BIN\"",
+    long_about = None
+)]
+struct OwnCli {
+    #[command(subcommand)]
+    command: OwnCommand,
+}
+
+#[derive(Debug, Subcommand)]
+enum OwnCommand {
+    /// Run as a worker process of a study, the model evaluated in this process (the options
+    /// of `worker serve`; --model FILE is required: it gives the model's identity).
+    Serve(ServeArgs),
+    /// Print the model's declaration as JSON: {"name", "params", "outputs"}.
+    Describe,
+    /// Evaluate the model at one point and print the outputs as JSON.
+    Eval {
+        /// The point: one value per parameter, in the declared order, comma-separated.
+        #[arg(long, value_delimiter = ',', required = true)]
+        at: Vec<f64>,
+    },
+}
+
+/// The `main` of a worker binary of the user's own (see [`crate::model::serve_model`]).
+pub fn own_model_main(make: MakeModel) -> ! {
+    init_logging();
+    let cli: OwnCli = parse_args();
+    install_signals(matches!(cli.command, OwnCommand::Serve(_)));
+    let result = match cli.command {
+        OwnCommand::Serve(a) => {
+            if a.model.is_none() {
+                Err(usage(anyhow::anyhow!(
+                    "serve needs --model FILE: the problem file that names this binary (worker = \
+                     \"…\") gives the model's identity, which the coordinator checks"
+                )))
+            } else {
+                serve_with(a, Some(make))
+            }
+        }
+        OwnCommand::Describe => {
+            let m = make();
+            let spec = m.spec();
+            println!(
+                "{}",
+                serde_json::json!({"name": spec.name, "params": spec.params, "outputs": spec.outputs})
+            );
+            Ok(())
+        }
+        OwnCommand::Eval { at } => {
+            let mut m = make();
+            match crate::model::evaluate_checked(m.as_mut(), &at, None) {
+                Ok(outputs) => {
+                    println!("{}", outputs_json(m.spec(), &at, &outputs));
+                    Ok(())
+                }
+                Err(f) => Err(run_err(anyhow::anyhow!(f.message()))),
+            }
+        }
+    };
+    exit_with(result, true);
+    std::process::exit(0)
+}
+
+fn serve_with(a: ServeArgs, own: Option<MakeModel>) -> Result<(), CliError> {
     let mut o = crate::serve::ServeOptions::new(
         &a.study,
         a.index.unwrap_or(0),
@@ -387,16 +528,7 @@ fn serve(a: ServeArgs) -> Result<(), CliError> {
     }
     o.coordinator_pid = a.coordinator_pid;
     if let Some(path) = &a.model {
-        use crate::model::file::ModelFile;
-        let file = ModelFile::read(path)
-            .map_err(usage)?
-            .ok_or_else(|| usage(anyhow::anyhow!("{} has no [model] table", path.display())))?;
-        let guard = std::env::current_exe().ok();
-        tracing::info!(model = %file.id.name, fingerprint = %format!("{:016x}", file.id.fingerprint), "serving a model");
-        o.model = Some(crate::serve::ModelSource::new(file.id.clone(), move || {
-            file.model(guard.clone())
-                .map(|m| Box::new(m) as Box<dyn crate::model::Model>)
-        }));
+        o.model = Some(model_source(path, own)?);
     }
     if !(10..=60_000).contains(&a.heartbeat_ms) {
         return Err(usage(anyhow::anyhow!(

@@ -43,8 +43,9 @@ pub struct ModelFileError {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawModel {
-    command: Vec<String>,
-    outputs: Vec<String>,
+    command: Option<Vec<String>>,
+    worker: Option<String>,
+    outputs: Option<Vec<String>>,
     protocol: Option<String>,
     input_file: Option<String>,
     results_file: Option<String>,
@@ -62,13 +63,23 @@ struct RawFile {
     fixed: Option<BTreeMap<String, toml::Value>>,
 }
 
+/// How a model of a file is evaluated.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Runs {
+    /// By a program the worker drives (without a guard: the worker adds its own).
+    Command(CommandOptions),
+    /// In-process, by a worker binary of the user's own (a Rust model built with
+    /// [`super::serve_model`]): that binary is the worker.
+    Worker(PathBuf),
+}
+
 /// A model of a file: its declaration, how to run it, and its identity.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelFile {
     /// Names of parameters and outputs.
     pub spec: Spec,
-    /// How the program is run (without a guard: the worker adds its own).
-    pub options: CommandOptions,
+    /// How it is evaluated.
+    pub runs: Runs,
     /// The identity tasks carry: name and fingerprint.
     pub id: ModelId,
     /// The box of the file's `[vary]`: (name, lower, upper), sorted by name.
@@ -87,7 +98,7 @@ impl ModelFile {
         };
         let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
         let raw: RawFile = toml::from_str(&text).map_err(|e| err(e.to_string()))?;
-        let Some(m) = raw.model else {
+        let Some(m) = raw.model.as_ref() else {
             return Ok(None);
         };
         let number = |table: &str, k: &str, v: &toml::Value| -> Result<f64, ModelFileError> {
@@ -127,29 +138,39 @@ impl ModelFile {
             .filter(|d| !d.as_os_str().is_empty())
             .unwrap_or(Path::new("."));
         let dir = std::fs::canonicalize(dir).map_err(|e| err(format!("{}: {e}", dir.display())))?;
-        let params: Vec<String> = match &m.params {
-            Some(p) => p.clone(),
-            None => raw
-                .vary
-                .iter()
-                .chain(raw.fixed.iter())
-                .flat_map(|t| t.keys().cloned())
-                .collect::<std::collections::BTreeSet<_>>()
-                .into_iter()
-                .collect(),
+        let spec = match (&m.command, &m.worker) {
+            (Some(_), Some(_)) | (None, None) => {
+                return Err(err(
+                    "[model]: give either command (a program the worker runs) or worker (a \
+                     worker binary of your own, built with worker::model::serve_model)"
+                        .into(),
+                ))
+            }
+            (Some(_), None) => command_spec(m, &raw, path).map_err(err)?,
+            (None, Some(bin)) => {
+                for (given, key) in [
+                    (m.params.is_some(), "params"),
+                    (m.outputs.is_some(), "outputs"),
+                    (m.protocol.is_some(), "protocol"),
+                    (m.input_file.is_some(), "input_file"),
+                    (m.results_file.is_some(), "results_file"),
+                    (m.scratch.is_some(), "scratch"),
+                ] {
+                    if given {
+                        return Err(err(format!(
+                            "[model] {key} is for a command; a worker binary declares its own \
+                             parameters and outputs (`{bin} describe`)"
+                        )));
+                    }
+                }
+                let described = describe(&dir.join(bin)).map_err(err)?;
+                match &m.name {
+                    Some(n) => Spec::new(n, &refs(&described.params), &refs(&described.outputs))
+                        .map_err(|e| err(format!("[model]: {e}")))?,
+                    None => described,
+                }
+            }
         };
-        let name = match &m.name {
-            Some(n) => n.clone(),
-            None => path
-                .file_stem()
-                .map(|s| s.to_string_lossy().replace(' ', "_"))
-                .unwrap_or_else(|| "model".into()),
-        };
-        fn refs(v: &[String]) -> Vec<&str> {
-            v.iter().map(String::as_str).collect()
-        }
-        let spec = Spec::new(&name, &refs(&params), &refs(&m.outputs))
-            .map_err(|e| err(format!("[model]: {e}")))?;
         let given: Vec<&str> = vary
             .iter()
             .map(|v| v.0.as_str())
@@ -166,89 +187,222 @@ impl ModelFile {
                 spec.params.join(", ")
             )));
         }
-        let protocol = match m.protocol.as_deref().unwrap_or("persistent") {
-            "persistent" => {
-                if m.input_file.is_some() || m.results_file.is_some() {
-                    return Err(err(
-                        "[model]: input_file and results_file are for protocol = \"one-shot\""
-                            .into(),
-                    ));
-                }
-                Protocol::Persistent
-            }
-            "one-shot" => Protocol::OneShot {
-                input: m.input_file.clone().map_or(Input::Stdin, Input::File),
-                response: m
-                    .results_file
-                    .clone()
-                    .map_or(Response::Stdout, Response::File),
-            },
-            other => {
-                return Err(err(format!(
-                    "[model] protocol = {other:?}: expected \"persistent\" or \"one-shot\""
-                )))
-            }
+        let runs = match &m.worker {
+            Some(bin) => Runs::Worker(dir.join(bin)),
+            None => Runs::Command(command_options(m, &spec, &dir).map_err(err)?),
         };
-        if m.command.is_empty() || m.command[0].is_empty() {
-            return Err(err("[model] command is empty".into()));
-        }
-        // Arguments naming files of the model's directory are given by their full paths, so
-        // that a one-shot program, which runs in a scratch directory, finds them too (the
-        // identity keeps them as written: another host's directory is the same model).
-        let argv = m
-            .command
-            .iter()
-            .map(|a| {
-                let p = dir.join(a);
-                if !a.is_empty() && !Path::new(a).is_absolute() && p.is_file() {
-                    p.display().to_string()
-                } else {
-                    a.clone()
-                }
-            })
-            .collect();
-        // A persistent program runs in the file's directory; one-shot evaluations get their
-        // scratch directories under `scratch` (relative to it), by default under the
-        // system's temporary directory, never in the model's own directory.
-        let work =
-            match (&protocol, &m.scratch) {
-                (Protocol::Persistent, Some(_)) => return Err(err(
-                    "[model] scratch is for protocol = \"one-shot\" (a persistent program runs in \
-                     the file's directory)"
-                        .into(),
-                )),
-                (Protocol::Persistent, None) => dir.clone(),
-                (_, Some(s)) => dir.join(s),
-                (_, None) => std::env::temp_dir().join("stickslip-scratch"),
-            };
-        let options = CommandOptions {
-            argv,
-            protocol,
-            dir: work,
-            guard: None,
-        };
-        // Checks the file names of a one-shot protocol.
-        CommandModel::new(spec.clone(), options.clone())
-            .map_err(|e| err(format!("[model]: {e}")))?;
-        let fingerprint = fingerprint(&spec, &m, &dir);
+        let fingerprint = fingerprint(&spec, m, &dir);
         Ok(Some(Self {
             id: ModelId {
                 name: spec.name.clone(),
                 fingerprint,
             },
             spec,
-            options,
+            runs,
             vary,
             fixed,
         }))
     }
 
-    /// The model, run under `guard` (the worker binary; `None`: unguarded).
-    pub fn model(&self, guard: Option<PathBuf>) -> Result<CommandModel, String> {
-        let mut options = self.options.clone();
-        options.guard = guard;
-        CommandModel::new(self.spec.clone(), options)
+    /// The model's full parameter vector (in its order) at the point `x` of its `[vary]` box
+    /// (coordinates in the order of [`ModelFile::vary`]), the others from `[fixed]`.
+    /// ([`ModelFile::read`] has checked that every parameter is in one of the two.)
+    pub fn vector(&self, x: &[f64]) -> Vec<f64> {
+        self.spec
+            .params
+            .iter()
+            .map(|p| match self.vary.iter().position(|v| v.0 == *p) {
+                Some(j) => x[j],
+                None => self
+                    .fixed
+                    .iter()
+                    .find(|f| f.0 == *p)
+                    .map_or(f64::NAN, |f| f.1),
+            })
+            .collect()
     }
+
+    /// The model, run under `guard` (the worker binary; `None`: unguarded).
+    /// A model of a worker binary is evaluated by that binary only: an error naming it.
+    pub fn model(&self, guard: Option<PathBuf>) -> Result<CommandModel, String> {
+        match &self.runs {
+            Runs::Command(o) => {
+                let mut options = o.clone();
+                options.guard = guard;
+                CommandModel::new(self.spec.clone(), options)
+            }
+            Runs::Worker(bin) => Err(format!(
+                "model {} is served by its own worker binary {}: run `{} serve --model FILE …` \
+                 instead of `worker serve`",
+                self.spec.name,
+                bin.display(),
+                bin.display()
+            )),
+        }
+    }
+}
+
+fn refs(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
+/// The declaration of a command's model: `params` (default: the names of `[vary]` and
+/// `[fixed]`, sorted), `outputs`, and the name (default: the file's stem).
+fn command_spec(m: &RawModel, raw: &RawFile, path: &Path) -> Result<Spec, String> {
+    let params: Vec<String> = match &m.params {
+        Some(p) => p.clone(),
+        None => raw
+            .vary
+            .iter()
+            .chain(raw.fixed.iter())
+            .flat_map(|t| t.keys().cloned())
+            .collect::<std::collections::BTreeSet<_>>()
+            .into_iter()
+            .collect(),
+    };
+    let name = match &m.name {
+        Some(n) => n.clone(),
+        None => path
+            .file_stem()
+            .map(|s| s.to_string_lossy().replace(' ', "_"))
+            .unwrap_or_else(|| "model".into()),
+    };
+    let outputs = m
+        .outputs
+        .as_ref()
+        .ok_or("[model]: a command needs outputs = [\"…\"], the names of its outputs")?;
+    Spec::new(&name, &refs(&params), &refs(outputs)).map_err(|e| format!("[model]: {e}"))
+}
+
+/// How a command's program is run: protocol, argv, working directory.
+fn command_options(m: &RawModel, spec: &Spec, dir: &Path) -> Result<CommandOptions, String> {
+    let command = m.command.as_deref().unwrap_or_default();
+    let protocol = match m.protocol.as_deref().unwrap_or("persistent") {
+        "persistent" => {
+            if m.input_file.is_some() || m.results_file.is_some() {
+                return Err(
+                    "[model]: input_file and results_file are for protocol = \"one-shot\"".into(),
+                );
+            }
+            Protocol::Persistent
+        }
+        "one-shot" => Protocol::OneShot {
+            input: m.input_file.clone().map_or(Input::Stdin, Input::File),
+            response: m
+                .results_file
+                .clone()
+                .map_or(Response::Stdout, Response::File),
+        },
+        other => {
+            return Err(format!(
+                "[model] protocol = {other:?}: expected \"persistent\" or \"one-shot\""
+            ))
+        }
+    };
+    if command.is_empty() || command[0].is_empty() {
+        return Err("[model] command is empty".into());
+    }
+    // Arguments naming files of the model's directory are given by their full paths, so
+    // that a one-shot program, which runs in a scratch directory, finds them too (the
+    // identity keeps them as written: another host's directory is the same model).
+    let argv = command
+        .iter()
+        .map(|a| {
+            let p = dir.join(a);
+            if !a.is_empty() && !Path::new(a).is_absolute() && p.is_file() {
+                p.display().to_string()
+            } else {
+                a.clone()
+            }
+        })
+        .collect();
+    // A persistent program runs in the file's directory; one-shot evaluations get their
+    // scratch directories under `scratch` (relative to it), by default under the
+    // system's temporary directory, never in the model's own directory.
+    let work = match (&protocol, &m.scratch) {
+        (Protocol::Persistent, Some(_)) => {
+            return Err(
+                "[model] scratch is for protocol = \"one-shot\" (a persistent program runs in \
+                     the file's directory)"
+                    .into(),
+            )
+        }
+        (Protocol::Persistent, None) => dir.to_path_buf(),
+        (_, Some(s)) => dir.join(s),
+        (_, None) => std::env::temp_dir().join("stickslip-scratch"),
+    };
+    let options = CommandOptions {
+        argv,
+        protocol,
+        dir: work,
+        guard: None,
+    };
+    // Checks the file names of a one-shot protocol.
+    CommandModel::new(spec.clone(), options.clone()).map_err(|e| format!("[model]: {e}"))?;
+    Ok(options)
+}
+
+/// Longest wait for `BIN describe`.
+const DESCRIBE_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(20);
+
+/// The declaration a worker binary of the user's own prints with `BIN describe`: one JSON
+/// object `{"name": …, "params": […], "outputs": […]}` on stdout.
+fn describe(bin: &Path) -> Result<Spec, String> {
+    use std::io::Read as _;
+    let shown = bin.display();
+    if !bin.is_file() {
+        return Err(format!(
+            "[model] worker = {shown}: no such file (build it first, e.g. `cargo build --release`)"
+        ));
+    }
+    let mut child = std::process::Command::new(bin)
+        .arg("describe")
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .map_err(|e| format!("[model] worker = {shown}: cannot run it: {e}"))?;
+    let started = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().map_err(|e| e.to_string())? {
+            break s;
+        }
+        if started.elapsed() > DESCRIBE_TIMEOUT {
+            let _ = child.kill();
+            let _ = child.wait();
+            return Err(format!(
+                "[model] worker = {shown}: `describe` gave no answer within {} s",
+                DESCRIBE_TIMEOUT.as_secs()
+            ));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    let mut out = String::new();
+    let mut errs = String::new();
+    if let Some(mut o) = child.stdout.take() {
+        let _ = o.read_to_string(&mut out);
+    }
+    if let Some(mut e) = child.stderr.take() {
+        let _ = e.read_to_string(&mut errs);
+    }
+    if !status.success() {
+        return Err(format!(
+            "[model] worker = {shown}: `describe` failed ({status}): {} (is it a worker binary \
+             built with worker::model::serve_model?)",
+            errs.trim()
+        ));
+    }
+    #[derive(Deserialize)]
+    struct Described {
+        name: String,
+        params: Vec<String>,
+        outputs: Vec<String>,
+    }
+    let d: Described = serde_json::from_str(out.trim()).map_err(|e| {
+        format!("[model] worker = {shown}: `describe` printed no declaration ({e}): {out:?}")
+    })?;
+    Spec::new(&d.name, &refs(&d.params), &refs(&d.outputs))
+        .map_err(|e| format!("[model] worker = {shown}: {e}"))
 }
 
 /// FNV-1a 64 over the declaration: name, parameters, outputs, protocol and command line, and
@@ -266,15 +420,27 @@ fn fingerprint(spec: &Spec, m: &RawModel, dir: &Path) -> u64 {
     add("|");
     spec.outputs.iter().for_each(|o| add(o));
     add("|");
-    add(m.protocol.as_deref().unwrap_or("persistent"));
-    add(m.input_file.as_deref().unwrap_or(""));
-    add(m.results_file.as_deref().unwrap_or(""));
-    m.command.iter().for_each(|a| add(a));
+    // A command's model hashes as it always has; a worker binary's adds its kind.
+    let files: Vec<String> = match (&m.command, &m.worker) {
+        (Some(command), _) => {
+            add(m.protocol.as_deref().unwrap_or("persistent"));
+            add(m.input_file.as_deref().unwrap_or(""));
+            add(m.results_file.as_deref().unwrap_or(""));
+            command.iter().for_each(|a| add(a));
+            command.clone()
+        }
+        (None, worker) => {
+            add("worker-binary");
+            let bin = worker.clone().unwrap_or_default();
+            add(&bin);
+            vec![bin]
+        }
+    };
     let mut h = fnv::hash(text.as_bytes());
     match &m.version {
         Some(v) => h = fnv::extend(h, format!("version\0{v}").as_bytes()),
         None => {
-            for a in &m.command {
+            for a in &files {
                 let p = dir.join(a);
                 let bytes = if p.is_file() {
                     std::fs::read(&p).ok()
@@ -326,7 +492,7 @@ x1 = [-5.0, 10.0]
             ]
         );
         assert!(m.fixed.is_empty());
-        assert_eq!(m.options.protocol, Protocol::Persistent);
+        assert!(matches!(&m.runs, Runs::Command(o) if o.protocol == Protocol::Persistent));
         assert_eq!(m.id, ModelFile::read(&p).unwrap().unwrap().id, "stable");
         // Another script is another model; a version string pins the identity instead.
         file(d.path(), "branin.py", "print(2)\n");

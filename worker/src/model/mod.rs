@@ -207,6 +207,49 @@ pub trait Model: Send {
     ) -> Result<Vec<Output>, Failure>;
 }
 
+/// The `main` of a worker binary for a Rust model of your own: a few lines give the
+/// coordinator a worker that evaluates `make()`'s model in-process, on the same bus as
+/// `worker serve` (README, "Your own simulator"):
+///
+/// ```no_run
+/// use worker::model::{Failure, Model, Output, Spec};
+///
+/// struct Paraboloid(Spec);
+///
+/// impl Model for Paraboloid {
+///     fn spec(&self) -> &Spec {
+///         &self.0
+///     }
+///     fn evaluate(
+///         &mut self,
+///         p: &[f64],
+///         _timeout: Option<std::time::Duration>,
+///     ) -> Result<Vec<Output>, Failure> {
+///         Ok(vec![Output::exact(p[0] * p[0] + p[1] * p[1])])
+///     }
+/// }
+///
+/// fn main() {
+///     worker::model::serve_model(|| {
+///         Paraboloid(Spec::new("paraboloid", &["x", "y"], &["f"]).expect("a valid declaration"))
+///     })
+/// }
+/// ```
+///
+/// The binary then has the subcommands `serve` (started by the coordinator for a problem
+/// file whose `[model]` says `worker = "path/to/binary"`), `describe` (the declaration as
+/// JSON, which the coordinator reads) and `eval --at X,Y` (one point, to check the model).
+/// `make` is called once per study session, on the evaluation thread.
+pub fn serve_model<M, F>(make: F) -> !
+where
+    M: Model + 'static,
+    F: Fn() -> M + Send + Sync + 'static,
+{
+    crate::cli::own_model_main(std::sync::Arc::new(move || {
+        Box::new(make()) as Box<dyn Model>
+    }))
+}
+
 /// Evaluates `params` with `model`, checking the vector before and the outputs after: the
 /// only way callers evaluate a model.
 pub fn evaluate_checked(
