@@ -678,3 +678,114 @@ for line in sys.stdin:
     );
     assert_eq!(metrics["problem"]["sampler"], "eigf");
 }
+
+/// The Rust model examples (`examples/models/rust`, `worker::model::serve_model`): the
+/// Rössler plane's study from the shipped problem file, the binary's `eval` against the
+/// published exponent, and each misuse of a worker binary refused naming its cause.
+#[test]
+fn the_rust_model_examples_serve_and_refuse_misuse() {
+    let study = Study::new("mx");
+    let examples = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/models");
+    let rossler_bin = bin("rossler-worker").display().to_string();
+    let rossler = std::fs::read_to_string(examples.join("rossler.toml"))
+        .unwrap()
+        .replace(
+            "\"../../target/release/rossler-worker\"",
+            &format!("{rossler_bin:?}"),
+        );
+    assert!(rossler.contains(&rossler_bin));
+    let problem = study.path("rossler.toml");
+    std::fs::write(&problem, &rossler).unwrap();
+    let out = study.path("out");
+    let o = study_run(
+        &study,
+        &[
+            "--problem",
+            &problem.display().to_string(),
+            "--budget",
+            "14",
+            "--reference",
+            "none",
+            "-o",
+            &out.display().to_string(),
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = stickslip_tests::read_csv(&out.join("samples.csv"));
+    assert_eq!(rows.len(), 14);
+    for r in &rows {
+        let lle: f64 = r["lle"].parse().unwrap();
+        let se: f64 = r["lle_uncertainty"].parse().unwrap();
+        assert!(lle.is_finite() && se > 0.0, "{r:?}");
+        assert_eq!(r["class"], if lle >= 0.01 { "1" } else { "0" }, "{r:?}");
+    }
+    // Rössler's classic point: λ1 = 0.0714 (Sprott 2003, Table A.1), within 4 standard
+    // errors of the sign preset's estimate.
+    let e = stickslip_tests::run("rossler-worker", &["eval", "--at", "0.2,0.2,5.7"]);
+    assert!(e.status.success(), "{}", String::from_utf8_lossy(&e.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&e.stdout).unwrap();
+    let (lle, se) = (
+        v["outputs"]["lle"]["value"].as_f64().unwrap(),
+        v["outputs"]["lle"]["uncertainty"].as_f64().unwrap(),
+    );
+    assert!((lle - 0.0714).abs() < 4.0 * se, "{v}");
+    let d = stickslip_tests::run("rossler-worker", &["describe"]);
+    assert_eq!(
+        String::from_utf8_lossy(&d.stdout).trim(),
+        r#"{"name":"rossler","outputs":["lle"],"params":["a","b","c"]}"#
+    );
+    // Misuse: the stock worker for a worker binary's file, the binary without the file or
+    // with a command's file, a file whose box names no parameter of the binary, no binary.
+    let (python, rust) = branin_studies(study.dir.path());
+    let (python, rust) = (python.display().to_string(), rust.display().to_string());
+    let serve = [
+        "serve",
+        "--study",
+        &study.id,
+        "--index",
+        "0",
+        "--connect-timeout",
+        "1",
+    ];
+    for (binary, extra, cause) in [
+        (
+            "worker",
+            vec!["--model", rust.as_str()],
+            "is served by its own worker binary",
+        ),
+        ("branin-worker", vec![], "serve needs --model FILE"),
+        (
+            "branin-worker",
+            vec!["--model", python.as_str()],
+            "its [model] runs a command",
+        ),
+    ] {
+        let o = stickslip_tests::run(binary, &[&serve[..], &extra[..]].concat());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{binary} {extra:?}: {err}");
+        assert!(err.contains(cause), "{binary} {extra:?}: {err}");
+    }
+    for (text, cause) in [
+        (
+            format!("[model]\nworker = {rossler_bin:?}\n[vary]\nx1 = [0, 1]\n"),
+            "parameter a of the model is neither in [vary] nor in [fixed]",
+        ),
+        (
+            "[model]\nworker = \"no-such-binary\"\n[vary]\na = [0.1, 0.2]\n".to_owned(),
+            "no such file",
+        ),
+        (
+            format!(
+                "[model]\nworker = {rossler_bin:?}\noutputs = [\"lle\"]\n[vary]\na = [0.1, 0.2]\n"
+            ),
+            "outputs is for a command",
+        ),
+    ] {
+        let path = study.path("bad.toml");
+        std::fs::write(&path, &text).unwrap();
+        let o = study_run(&study, &["--problem", &path.display().to_string()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{text}: {err}");
+        assert!(err.contains(cause), "{text}: {err}");
+    }
+}

@@ -897,6 +897,101 @@ mod tests {
         }
     }
 
+    /// A problem over a model of its file (issue 25): defaults from `[learn]`, the study
+    /// settings as for the oscillator, the identity in the reference key; each misuse refused
+    /// naming its cause.
+    #[test]
+    fn model_problems_and_their_errors() {
+        let dir = std::env::temp_dir().join(format!("stickslip-mp-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("m.py"), "print('a model')\n").unwrap();
+        let model = "[model]\ncommand = [\"python3\", \"m.py\"]\noutputs = [\"f\", \"g\"]\n\
+                     [vary]\nx = [0, 1]\ny = [-1, 1]\n[fixed]\nz = 2\n";
+        let read = |name: &str, text: &str| {
+            let path = dir.join(name);
+            std::fs::write(&path, text).unwrap();
+            from_file(&path)
+        };
+        let p = read(
+            "a.toml",
+            &format!("{model}[learn]\noutput = \"g\"\nclassify_at = 0.5\n[study]\nbudget = 20\n"),
+        )
+        .unwrap();
+        assert_eq!(
+            (p.qoi, p.classifies(), p.threshold()),
+            (Qoi::Model, true, 0.5)
+        );
+        assert_eq!(
+            (p.output_name(), p.names()),
+            ("g", vec!["x".into(), "y".into()])
+        );
+        assert_eq!((p.lower(), p.upper()), (vec![0.0, -1.0], vec![1.0, 1.0]));
+        assert_eq!(
+            (p.sampler, p.budget, p.name.as_str()),
+            (SamplerKind::GuidedMiVor, 20, "a")
+        );
+        let m = p.model.as_ref().unwrap();
+        assert_eq!(m.file.vector(&[0.25, 0.5]), vec![0.25, 0.5, 2.0]);
+        // The journal record gives the problem back; the key names the model's identity.
+        assert_eq!(problem_from_json(&problem_to_json(&p)).unwrap(), p);
+        let key = p.reference_key(100);
+        assert!(
+            key.starts_with(&format!("model=a:{:016x};", m.file.id.fingerprint)),
+            "{key}"
+        );
+        let r = read("a.toml", &format!("{model}[learn]\noutput = \"f\"\n")).unwrap();
+        assert_eq!((r.classifies(), r.sampler), (false, SamplerKind::Eigf));
+        // The key does not depend on what is learned: one reference grid serves every output.
+        assert_eq!(r.reference_key(100), key);
+        for (text, cause) in [
+            (
+                format!("{model}"),
+                "2 outputs (f, g): name the one to learn",
+            ),
+            (
+                format!("{model}[learn]\noutput = \"h\"\n"),
+                "\"h\" is not an output of model",
+            ),
+            (
+                format!("{model}[learn]\noutput = \"f\"\n[study]\nsampler = \"mivor\"\n"),
+                "mivor classifies; this problem has no learn.classify_at",
+            ),
+            (
+                format!("{model}[learn]\noutput = \"f\"\n[study]\nstop_at = 0.01\n"),
+                "needs a classification study",
+            ),
+            (
+                format!("{model}[learn]\noutput = \"f\"\nclassify_at = nan\n"),
+                "learn.classify_at: NaN is not finite",
+            ),
+            (
+                format!("{model}[learn]\noutput = \"f\"\n[evaluation]\nrtol = 1e-6\n"),
+                "[evaluation] is for the oscillator",
+            ),
+            (
+                format!("qoi = \"lle\"\n{model}"),
+                "qoi is for the oscillator",
+            ),
+            (
+                format!("{model}[learn]\nlevel = 3\n"),
+                "unknown field `level`",
+            ),
+        ] {
+            let e = read("bad.toml", &text).unwrap_err().to_string();
+            assert!(e.contains(cause), "{text}: {e}");
+        }
+        // [learn] without a model, and a model from text alone.
+        let e = from_toml("preset = \"P1\"\n[learn]\noutput = \"lle\"\n").unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("[learn] is for a problem over a [model]"),
+            "{e}"
+        );
+        let e = from_toml(model).unwrap_err();
+        assert!(e.to_string().contains("read from its file"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
     #[test]
     fn reference_keys_change_with_what_matters() {
         let a = preset("P2").unwrap();
