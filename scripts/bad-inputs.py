@@ -786,6 +786,27 @@ def run_cases() -> None:
     # scored from a global fit, a peer of the classification samplers): accepted.
     add("run-control-eigf-on-lle", [*base, "--problem", "lle.toml", "--sampler", "eigf"],
         expect="accept", iox=True, setup=lle)
+    # A study over a model of one's own (issue 25): a persistent Python program, f = x + y.
+    mprog = ("import json, sys\nfor line in sys.stdin:\n    q = json.loads(line)\n"
+             "    p = q['params']\n    print(json.dumps({'id': q['id'], 'outputs': {'f': p['x'] + p['y']}}), flush=True)\n")
+    mhead = '[model]\ncommand = ["python3", "m.py"]\noutputs = ["f"]\n[vary]\nx = [0, 1]\ny = [0, 1]\n'
+    mstudy = '[study]\nsampler = "tplhd"\nbudget = 4\ninitial = 4\n'
+    add("run-control-model", [*base, "--problem", "m.toml"], expect="accept", iox=True,
+        setup=files(m_dot_py=mprog, m_dot_toml=mhead + '[learn]\nclassify_at = 1.0\n' + mstudy))
+    for tag, text, args, cause in [
+        ("learn-unknown-output", mhead + '[learn]\noutput = "g"\n' + mstudy, [], ("learn.output", '"g"', "f")),
+        ("learn-classify-nan", mhead + '[learn]\nclassify_at = nan\n' + mstudy, [], ("classify_at", "finite")),
+        ("learn-unknown-key", mhead + '[learn]\nlevel = 1.0\n' + mstudy, [], ("level",)),
+        ("learn-without-model", GOOD_TOML + '[learn]\nclassify_at = 1.0\n', [], ("learn", "model")),
+        ("model-with-preset", 'preset = "P1"\n' + mhead, [], ("preset", "oscillator")),
+        ("model-with-qoi", 'qoi = "lle"\n' + mhead, [], ("qoi", "oscillator")),
+        ("model-with-evaluation", mhead + '[evaluation]\nrtol = 1e-6\n', [], ("evaluation", "oscillator")),
+        ("model-classifier-on-regression", mhead + mstudy, ["--sampler", "mivor"], ("mivor", "classify_at")),
+        ("model-lle-method", mhead + '[learn]\nclassify_at = 1.0\n' + mstudy, ["--lle-method", "paper"],
+         ("--lle-method", "another model")),
+        ("model-param-uncovered", mhead.replace("outputs", 'params = ["x", "y", "z"]\noutputs'), [], ("z",)),
+    ]:
+        r(tag, args, cause, problem="m.toml", setup=files(m_dot_py=mprog, m_dot_toml=text))
     # --problem
     r("problem=P9", [], ("P9",), problem="P9")
     r("problem=empty", [], ("problem",), problem="")

@@ -4,7 +4,8 @@
 # no work (f = x1 + x2), in the persistent protocol (one Python process, JSON lines) and the
 # one-shot protocol (one Python process per evaluation, files in a scratch directory), beside
 # the oscillator's near-empty tasks (sticking time over a 1 ms window) through the same grid
-# loop. Each figure is the slope between two grid sizes (best of 3 each), so that start-up
+# loop, and a Rust model evaluated in-process by a worker binary of its own
+# (examples/models/rust). Each figure is the slope between two grid sizes (best of 3 each), so that start-up
 # cancels out. Usage: scripts/bench-models.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -26,6 +27,7 @@ p = json.load(open("params.json"))["params"]
 json.dump({"outputs": {"f": p["x1"] + p["x2"]}}, open("results.json", "w"))
 PY
 printf '[model]\ncommand = ["python3", "zero.py"]\noutputs = ["f"]\n[vary]\nx1 = [0, 1]\nx2 = [0, 1]\n' > "$dir/persistent.toml"
+printf '[model]\nworker = "%s"\n[vary]\nx1 = [0, 1]\nx2 = [0, 1]\n' "$bin/branin-worker" > "$dir/inprocess.toml"
 printf '[model]\ncommand = ["python3", "zero_once.py"]\nprotocol = "one-shot"\ninput_file = "params.json"\nresults_file = "results.json"\noutputs = ["f"]\n[vary]\nx1 = [0, 1]\nx2 = [0, 1]\n' > "$dir/oneshot.toml"
 best() {  # best wall time of 3 grids: N, grid arguments...
   local n=$1 b=999; shift
@@ -48,6 +50,7 @@ slope() {  # label, small N, large N, grid arguments...
 echo "# per-evaluation cost through one worker (grid loop + bus + driver + program)"
 slope "oscillator, near-empty task (evaluated inside the worker)" 1000 5000 \
   --vary K1=0.5:1.0 --vary K2=0:0.5 --no-lle --window-start 0 --window-end 0.001
+slope "in-process Rust model (Branin, a worker binary of worker::model::serve_model)" 1000 5000 --model "$dir/inprocess.toml"
 slope "persistent Python model (f = x1 + x2)" 1000 5000 --model "$dir/persistent.toml"
 slope "one-shot Python model, files in a scratch directory" 50 250 --model "$dir/oneshot.toml"
 # What the one-shot figure is made of: the same program started directly, in a loop.

@@ -1,4 +1,4 @@
-//! The bad-input sweep of issue 23 (`scripts/bad-inputs.py`: 626 cases, 593 of them bad
+//! The bad-input sweep of issue 23 (`scripts/bad-inputs.py`: 658 cases, 624 of them bad
 //! inputs, over every command: flags, problem files, CSVs, journals, paths, numbers,
 //! Unicode) against the binaries of this build: no panic, no hang over 30 s, every refusal
 //! naming its cause with a non-zero exit, nothing half-written, and the controls accepted.
