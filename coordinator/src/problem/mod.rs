@@ -944,10 +944,7 @@ mod tests {
         // The key does not depend on what is learned: one reference grid serves every output.
         assert_eq!(r.reference_key(100), key);
         for (text, cause) in [
-            (
-                format!("{model}"),
-                "2 outputs (f, g): name the one to learn",
-            ),
+            (model.to_string(), "2 outputs (f, g): name the one to learn"),
             (
                 format!("{model}[learn]\noutput = \"h\"\n"),
                 "\"h\" is not an output of model",
