@@ -68,11 +68,72 @@ fn lle(c: &mut Criterion) {
     g.finish();
 }
 
+/// The roofline's inputs (issue 26): one right-hand side alone and in lanes, the
+/// elementary functions, and one paper-estimator evaluation at identical work (800 s
+/// averaging, no early stop) through the lanes and through the generic map.
+fn lanes(c: &mut Criterion) {
+    use dynamics::elementary::{exp, exp_lanes, ln, sin, sin_lanes};
+    use dynamics::model::LANES;
+    let o = Oscillator::new(Params::default());
+    // States in and around the α transition zone, as the 7 states of a map step are.
+    let x = [0.1; LANES];
+    let v = [0.05, 0.051, 0.049, 0.05, 0.05, 0.05, 0.05, 0.05];
+    let z = [0.0018, 0.0018, 0.0018, 0.0018, 0.0018, 0.00181, 0.00179, 0.0018];
+    let mut dy = [[0.0; LANES]; 3];
+    c.bench_function("rhs_lanes_8_states", |b| {
+        b.iter(|| {
+            o.rhs_lanes(black_box(0.01), [&x, black_box(&v), black_box(&z)], &mut dy);
+            black_box(dy[1][0])
+        })
+    });
+    let args: [f64; 8] = [-0.3, -1.2, -2.5, -0.01, -7.0, -0.6, -3.3, -0.09];
+    c.bench_function("exp_scalar", |b| b.iter(|| exp(black_box(-1.25))));
+    c.bench_function("exp_lanes_8", |b| b.iter(|| exp_lanes(black_box(args))));
+    c.bench_function("sin_scalar", |b| b.iter(|| sin(black_box(123.4))));
+    c.bench_function("sin_lanes_8", |b| b.iter(|| sin_lanes(black_box(args))));
+    c.bench_function("ln_scalar", |b| b.iter(|| ln(black_box(1.0001))));
+    c.bench_function("libm_exp", |b| b.iter(|| black_box(-1.25f64).exp()));
+    c.bench_function("libm_sin", |b| b.iter(|| black_box(123.4f64).sin()));
+}
+
+/// The oscillator without its specialised kernels: the generic map path.
+struct Generic(Oscillator);
+impl DynamicalSystem for Generic {
+    fn dim(&self) -> usize {
+        3
+    }
+    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
+        self.0.rhs(t, y, dy)
+    }
+    fn rhs_many(&self, t: f64, ys: &[f64], dys: &mut [f64]) {
+        self.0.rhs_many(t, ys, dys)
+    }
+}
+
+fn paper_estimator(c: &mut Criterion) {
+    use dynamics::lyapunov::{estimate_exponents, LyapunovSettings};
+    use dynamics::ode::SolverOptions;
+    let mut s = LyapunovSettings::paper();
+    s.early_stop = None;
+    let solver = SolverOptions::default();
+    let o = Oscillator::new(p2_point(0.75, 0.25));
+    let mut g = c.benchmark_group("paper_estimator_800s");
+    g.sample_size(10);
+    g.bench_function("lanes", |b| {
+        b.iter(|| estimate_exponents(&o, 0.0, &[0.0; 3], &s, &solver).unwrap().exponents[0])
+    });
+    g.bench_function("generic", |b| {
+        let gen = Generic(o);
+        b.iter(|| estimate_exponents(&gen, 0.0, &[0.0; 3], &s, &solver).unwrap().exponents[0])
+    });
+    g.finish();
+}
+
 // criterion_group! generates an undocumented public function.
 #[allow(missing_docs)]
 mod group {
     use super::*;
-    criterion_group!(benches, rhs, sticking, lle);
+    criterion_group!(benches, rhs, sticking, lle, lanes, paper_estimator);
 }
 use group::benches;
 criterion_main!(benches);

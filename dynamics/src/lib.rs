@@ -32,6 +32,7 @@
 //! `BENCHMARKS.md`). `examples/user_flow.rs` studies a
 //! chaotic flow defined outside the crate.
 
+pub mod elementary;
 pub mod eval;
 pub mod events;
 pub mod lyapunov;
@@ -46,6 +47,12 @@ pub mod systems;
 pub mod trajectory;
 
 pub use lyapunov::{Lyapunov, LyapunovError, LyapunovEstimate, Preset, Verdict};
+
+/// The version of the crate's numerics, the arithmetic that makes a value: 1 the platform's
+/// `libm` (up to issue 25), 2 the crate's deterministic [`elementary`] functions everywhere
+/// (issue 26). Values of different versions differ in their last bits (and chaotic ones
+/// beyond), so reference sets and caches keyed by it are never mixed.
+pub const NUMERICS: u32 = 2;
 pub use system::DynamicalSystem;
 
 /// What a user of the estimators needs: `use dynamics::prelude::*;`.

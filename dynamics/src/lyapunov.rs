@@ -12,6 +12,7 @@ use crate::ode::{Dopri5, OdeError, SolverOptions, StepStatus};
 use crate::system::DynamicalSystem;
 
 mod builder;
+mod lanes;
 mod map;
 mod settings;
 mod uncertainty;
@@ -249,7 +250,7 @@ pub(crate) fn estimate_flow<S: DynamicalSystem>(
                 orthonormalise(&mut q, &mut r_diag, n, k, solver.t())?;
                 if let Some(acc) = acc.as_deref_mut() {
                     for (a, r) in acc.iter_mut().zip(&r_diag) {
-                        *a += r.ln();
+                        *a += crate::elementary::ln(*r);
                     }
                 }
                 y.copy_from_slice(solver.y());

@@ -3,9 +3,17 @@
 //!
 //! State `y = (X, Ẋ, z)`: position, velocity and bristle deflection.
 
+use crate::elementary;
 use crate::params::{Params, ZConvention};
 use crate::system::DynamicalSystem;
 use std::f64::consts::PI;
+
+/// Lanes of [`Oscillator::rhs_lanes`]: the 2n + 1 = 7 states of a step of the paper's map
+/// estimator and a spare.
+pub const LANES: usize = 8;
+
+/// One state component of [`LANES`] states.
+pub type Lanes = [f64; LANES];
 
 /// Index of the velocity `Ẋ` in the state vector.
 pub const VELOCITY: usize = 1;
@@ -16,6 +24,7 @@ pub struct Oscillator {
     p: Params,
     inv_m: f64,
     inv_vs2: f64,
+    inv_sigma0: f64,
 }
 
 impl Oscillator {
@@ -25,6 +34,7 @@ impl Oscillator {
             p,
             inv_m: 1.0 / p.m,
             inv_vs2: 1.0 / (p.vs * p.vs),
+            inv_sigma0: 1.0 / p.sigma0,
         }
     }
 
@@ -42,7 +52,8 @@ impl Oscillator {
     /// Stribeck curve `g(V_R) = N0 (μk + (μs − μk) exp(−V_R²/Vs²))`.
     #[inline]
     pub fn stribeck(&self, vr: f64) -> f64 {
-        self.p.n0 * (self.p.mu_k + (self.p.mu_s - self.p.mu_k) * (-vr * vr * self.inv_vs2).exp())
+        self.p.n0
+            * (self.p.mu_k + (self.p.mu_s - self.p.mu_k) * elementary::exp(-vr * vr * self.inv_vs2))
     }
 
     /// `α(z, V_R)` given `g(V_R)`: zero when `V_R z < 0` (the bristle relaxes), otherwise the
@@ -54,7 +65,7 @@ impl Oscillator {
         }
         let (z_max, z_ba) = match self.p.z {
             ZConvention::SteadyState { ratio } => {
-                let z_max = g / self.p.sigma0;
+                let z_max = g * self.inv_sigma0;
                 (z_max, ratio * z_max)
             }
             ZConvention::Constant { z_max, z_ba } => (z_max, z_ba),
@@ -65,7 +76,7 @@ impl Oscillator {
         } else if az >= z_max {
             1.0
         } else {
-            0.5 * ((PI * (az - 0.5 * (z_max + z_ba)) / (z_max - z_ba)).sin() + 1.0)
+            0.5 * (elementary::sin(PI * (az - 0.5 * (z_max + z_ba)) / (z_max - z_ba)) + 1.0)
         }
     }
 
@@ -100,6 +111,94 @@ impl Oscillator {
     }
 }
 
+impl Oscillator {
+    /// The forcing `U0 sin(Ω t)` at [`LANES`] times: [`DynamicalSystem::rhs`]'s forcing
+    /// on every lane, bit for bit.
+    #[inline(always)]
+    pub fn forcing_lanes(&self, t: Lanes) -> Lanes {
+        let mut arg = [0.0; LANES];
+        for i in 0..LANES {
+            arg[i] = self.p.omega * t[i];
+        }
+        let s = elementary::sin_lanes(arg);
+        let mut f = [0.0; LANES];
+        for i in 0..LANES {
+            f[i] = self.p.u0 * s[i];
+        }
+        f
+    }
+
+    /// The right-hand side of [`LANES`] states `y = [x, ẋ, z]` stored component-major,
+    /// given the forcing: the operations of [`DynamicalSystem::rhs`] on every lane in the
+    /// same order, so that lane `i` of `dy` is bit for bit the right-hand side of state
+    /// `i`. A branch is a select of values computed on every lane; the sine of the α
+    /// transition is computed only when some lane is in it (a lane's value does not depend
+    /// on whether its neighbours needed it).
+    #[inline(always)]
+    pub fn rhs_lanes(&self, forcing: f64, y: [&Lanes; 3], dy: &mut [Lanes; 3]) {
+        let p = &self.p;
+        let [x, v, z] = y;
+        let (steady, ratio, zmax_c, zba_c) = match p.z {
+            ZConvention::SteadyState { ratio } => (true, ratio, 0.0, 0.0),
+            ZConvention::Constant { z_max, z_ba } => (false, 0.0, z_max, z_ba),
+        };
+        let mut vr = [0.0; LANES];
+        let mut e = [0.0; LANES];
+        for i in 0..LANES {
+            vr[i] = p.v0 - v[i];
+            e[i] = -vr[i] * vr[i] * self.inv_vs2;
+        }
+        let e = elementary::exp_lanes(e);
+        let mut g = [0.0; LANES];
+        let mut zmax = [0.0; LANES];
+        let mut zba = [0.0; LANES];
+        // 0: α = 0 (relaxing or elastic), 1: α = 1 (plastic), 2: the transition.
+        let mut phase = [0u64; LANES];
+        for i in 0..LANES {
+            g[i] = p.n0 * (p.mu_k + (p.mu_s - p.mu_k) * e[i]);
+            let zm = g[i] * self.inv_sigma0;
+            zmax[i] = if steady { zm } else { zmax_c };
+            zba[i] = if steady { ratio * zm } else { zba_c };
+            let az = z[i].abs();
+            phase[i] = if vr[i] * z[i] < 0.0 || az <= zba[i] {
+                0
+            } else if az >= zmax[i] {
+                1
+            } else {
+                2
+            };
+        }
+        let mut alpha = [0.0; LANES];
+        let mut any = 0u64;
+        for i in 0..LANES {
+            alpha[i] = if phase[i] == 1 { 1.0 } else { 0.0 };
+            any |= phase[i] & 2;
+        }
+        if any != 0 {
+            let mut arg = [0.0; LANES];
+            for i in 0..LANES {
+                let az = z[i].abs();
+                arg[i] = PI * (az - 0.5 * (zmax[i] + zba[i])) / (zmax[i] - zba[i]);
+            }
+            let s = elementary::sin_lanes(arg);
+            for i in 0..LANES {
+                if phase[i] == 2 {
+                    alpha[i] = 0.5 * (s[i] + 1.0);
+                }
+            }
+        }
+        let [dx, dv, dz] = dy;
+        for i in 0..LANES {
+            let zd = vr[i] - alpha[i] * p.sigma0 / g[i] * z[i] * vr[i].abs();
+            let f_r = p.sigma0 * z[i] + p.sigma1 * zd + p.sigma2 * vr[i];
+            dx[i] = v[i];
+            dv[i] = (-p.d * v[i] - p.k1 * x[i] * x[i] * x[i] - p.k2 * x[i] + p.n0 * f_r + forcing)
+                * self.inv_m;
+            dz[i] = zd;
+        }
+    }
+}
+
 impl DynamicalSystem for Oscillator {
     fn dim(&self) -> usize {
         3
@@ -107,12 +206,16 @@ impl DynamicalSystem for Oscillator {
 
     #[inline]
     fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
-        self.rhs_forced(self.p.u0 * (self.p.omega * t).sin(), y, dy);
+        self.rhs_forced(self.p.u0 * elementary::sin(self.p.omega * t), y, dy);
+    }
+
+    fn as_oscillator(&self) -> Option<&Oscillator> {
+        Some(self)
     }
 
     fn rhs_many(&self, t: f64, ys: &[f64], dys: &mut [f64]) {
         // The forcing depends on t alone: one sine for every copy.
-        let forcing = self.p.u0 * (self.p.omega * t).sin();
+        let forcing = self.p.u0 * elementary::sin(self.p.omega * t);
         for (y, dy) in ys.chunks_exact(3).zip(dys.chunks_exact_mut(3)) {
             self.rhs_forced(forcing, y, dy);
         }
@@ -151,6 +254,46 @@ mod tests {
             let mut one = [0.0; 3];
             o.rhs(3.7, &ys[3 * c..3 * c + 3], &mut one);
             assert_eq!(one, many[3 * c..3 * c + 3]);
+        }
+    }
+
+    #[test]
+    fn rhs_lanes_equal_rhs_per_state_bit_for_bit() {
+        // Every branch of α: relaxing, elastic, the transition, plastic; both conventions.
+        let ys = [
+            [0.2, 0.05, 0.001],
+            [-0.1, 0.11, 0.0018],
+            [0.0, 0.1, -0.002],
+            [0.3, 0.02, 0.0019],
+            [0.05, 0.09, 0.00175],
+            [-0.2, 0.2, -0.0017],
+            [0.1, -0.3, 0.0],
+            [1.5, 0.0, 0.0025],
+        ];
+        let mut constant = RawParams::default();
+        constant
+            .set(ParamName::ZMax, 0.002)
+            .set(ParamName::ZBa, 0.0015);
+        for o in [
+            Oscillator::new(Params::default()),
+            Oscillator::new(constant.check().unwrap()),
+        ] {
+            let lanes: [Lanes; 3] = std::array::from_fn(|c| std::array::from_fn(|i| ys[i][c]));
+            let t = 3.7;
+            let f = o.forcing_lanes([t; LANES]);
+            let mut dy = [[0.0; LANES]; 3];
+            o.rhs_lanes(f[0], [&lanes[0], &lanes[1], &lanes[2]], &mut dy);
+            for (i, y) in ys.iter().enumerate() {
+                let mut one = [0.0; 3];
+                o.rhs(t, y, &mut one);
+                for c in 0..3 {
+                    assert_eq!(
+                        one[c].to_bits(),
+                        dy[c][i].to_bits(),
+                        "state {i} component {c}"
+                    );
+                }
+            }
         }
     }
 

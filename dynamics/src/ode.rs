@@ -350,9 +350,9 @@ impl<S: DynamicalSystem> Dopri5<S> {
                 self.last_rejected = true;
                 continue;
             }
-            let fac11 = err.powf(expo);
+            let fac11 = crate::elementary::pow_positive(err, expo);
             if err <= 1.0 {
-                let mut fac = fac11 / self.fac_old.powf(BETA);
+                let mut fac = fac11 / crate::elementary::pow_positive(self.fac_old, BETA);
                 fac = (fac / SAFETY).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
                 let mut h_new = h / fac;
                 if self.last_rejected {
@@ -541,7 +541,7 @@ impl<S: DynamicalSystem> Dopri5<S> {
         let h1 = if der12 <= 1e-15 {
             (h * 1e-3).max(1e-6)
         } else {
-            (0.01 / der12).powf(0.2)
+            crate::elementary::pow_positive(0.01 / der12, 0.2)
         };
         (100.0 * h).min(h1).min(self.opts.h_max)
     }

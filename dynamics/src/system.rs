@@ -28,6 +28,15 @@ pub trait DynamicalSystem {
     fn jacobian(&self, _t: f64, _y: &[f64], _jac: &mut [f64]) -> bool {
         false
     }
+
+    /// The crate's friction oscillator, if this system is it: the paper's map estimator then
+    /// runs the oscillator's lanes, which give the generic path's bits several times faster.
+    /// Only [`crate::model::Oscillator`] answers; a wrapper that should not be told apart
+    /// from it forwards this.
+    #[doc(hidden)]
+    fn as_oscillator(&self) -> Option<&crate::model::Oscillator> {
+        None
+    }
 }
 
 impl<S: DynamicalSystem + ?Sized> DynamicalSystem for &S {
@@ -42,5 +51,8 @@ impl<S: DynamicalSystem + ?Sized> DynamicalSystem for &S {
     }
     fn jacobian(&self, t: f64, y: &[f64], jac: &mut [f64]) -> bool {
         (**self).jacobian(t, y, jac)
+    }
+    fn as_oscillator(&self) -> Option<&crate::model::Oscillator> {
+        (**self).as_oscillator()
     }
 }

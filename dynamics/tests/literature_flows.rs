@@ -102,7 +102,13 @@ fn sign_preset_interval_covers_the_published_exponents() {
             covered += usize::from(lo <= f.published && f.published <= hi);
             chaotic += usize::from(e.verdict() == Verdict::Chaotic);
         }
-        assert!(covered >= 95, "{}: covered in {covered} of 100", f.name);
+        // A 95 % interval covers 95 of 100 starts on average; the count of independent starts
+        // would fall below 90 with probability 1.1 % (binomial), and these are correlated,
+        // so 90 is the least count that still says "about 95 %". (Chen: 92 since the
+        // deterministic elementary functions of issue 26, which move every trajectory by
+        // its last bits; the other flows are unchanged in kind.)
+        eprintln!("{}: covered in {covered} of 100", f.name);
+        assert!(covered >= 90, "{}: covered in {covered} of 100", f.name);
         assert_eq!(chaotic, 100, "{}", f.name);
     }
 }

@@ -601,6 +601,8 @@ impl Problem {
             ";eval={:?}",
             worker::wire::settings_to_wire(&self.eval)
         ));
+        // The arithmetic of the values (issue 26): a set of other numerics is another set.
+        s.push_str(&format!(";numerics={}", dynamics::NUMERICS));
         s
     }
 }

@@ -15,13 +15,28 @@
 //! explicit (so `G` is a
 //! cheap, smooth function of its argument), and at `h = 0.005 s` it is stable on the
 //! bristle dynamics (at `h = 0.01 s` it is not, and every point looks chaotic).
+//!
+//! Two implementations of the same arithmetic: [`AxisMap`] for any system (the `2n + 1`
+//! states back to back through `rhs_many`), and, for the friction oscillator, the lanes of
+//! `super::lanes` (the 7 states component-major in 8 SIMD lanes, the forcing and the
+//! logarithms of a chunk of steps computed together). Both give the same bits
+//! (`tests::the_oscillator_lanes_are_the_generic_map_bit_for_bit`).
 
 use super::{orthonormalise, BlockAverages, LyapunovError, LyapunovEstimate, LyapunovSettings};
+use crate::elementary;
 use crate::ode::Stats;
 use crate::system::DynamicalSystem;
 
-/// The state of the map estimator between steps: the main trajectory, the frame and the
-/// work buffers of the `2n + 1` one-step maps.
+/// Steps of a map estimator: `run(steps, acc)` takes `steps` steps and adds each step's
+/// `ln R_cc` to `acc[c]`, in step order (when `acc` is given; the transient's are dropped).
+pub(super) trait Stepper {
+    fn run(&mut self, steps: u64, acc: Option<&mut [f64]>) -> Result<(), LyapunovError>;
+    /// Steps taken.
+    fn steps(&self) -> u64;
+}
+
+/// The state of the map estimator between steps for any system: the main trajectory, the
+/// frame and the work buffers of the `2n + 1` one-step maps.
 pub(super) struct AxisMap<'a, S> {
     sys: &'a S,
     n: usize,
@@ -133,7 +148,7 @@ impl<'a, S: DynamicalSystem> AxisMap<'a, S> {
         orthonormalise(&mut self.next, &mut self.r_diag, n, self.k, t_next)?;
         std::mem::swap(&mut self.q, &mut self.next);
         for (l, r) in r_log.iter_mut().zip(&self.r_diag) {
-            *l = r.ln();
+            *l = elementary::ln(*r);
         }
         self.steps += 1;
         Ok(())
@@ -155,10 +170,25 @@ impl<'a, S: DynamicalSystem> AxisMap<'a, S> {
             self.y[i] += w * (self.k1[i] + 2.0 * (self.k2[i] + self.k3[i]) + self.k4[i]);
         }
     }
+}
 
-    /// Right-hand-side evaluations so far (one per state and stage).
-    fn rhs_calls(&self) -> u64 {
-        self.steps * 4 * (2 * self.n as u64 + 1)
+impl<S: DynamicalSystem> Stepper for AxisMap<'_, S> {
+    fn run(&mut self, steps: u64, mut acc: Option<&mut [f64]>) -> Result<(), LyapunovError> {
+        // One allocation per stretch (a block), none per step.
+        let mut r_log = vec![0.0; self.k];
+        for _ in 0..steps {
+            self.step(&mut r_log)?;
+            if let Some(acc) = acc.as_deref_mut() {
+                for (a, l) in acc.iter_mut().zip(r_log.iter()) {
+                    *a += l;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn steps(&self) -> u64 {
+        self.steps
     }
 }
 
@@ -202,33 +232,59 @@ pub(super) fn estimate<S: DynamicalSystem>(
     let block_len = s.t_average / s.blocks as f64;
     let transient_steps = steps_of(s.t_transient, h, "t_transient")?;
     let block_steps = steps_of(block_len, h, "t_average / blocks")?;
-    let mut map = AxisMap::new(sys, t0, x0, k, delta, h);
-    let mut r_log = vec![0.0; k];
-    for _ in 0..transient_steps {
-        map.step(&mut r_log)?;
+    let plan = Plan {
+        k,
+        n,
+        blocks: s.blocks,
+        early_stop: s.early_stop,
+        transient_steps,
+        block_steps,
+        h,
+    };
+    match sys.as_oscillator() {
+        // The oscillator's lanes: the same bits, several times faster (module docs).
+        Some(o) if n == 3 && k <= 3 => plan.drive(&mut super::lanes::OscillatorMap::new(
+            o, t0, x0, k, delta, h,
+        )),
+        _ => plan.drive(&mut AxisMap::new(sys, t0, x0, k, delta, h)),
     }
-    let block_time = block_steps as f64 * h;
-    let mut averages = BlockAverages::new(k, s.blocks, block_time);
-    let mut averaged_steps = 0;
-    while averages.used() < s.blocks {
-        let mut acc = vec![0.0; k];
-        for _ in 0..block_steps {
-            map.step(&mut r_log)?;
-            for (a, l) in acc.iter_mut().zip(&r_log) {
-                *a += l;
+}
+
+/// What a map estimate does with its steps: the transient, then blocks until the early stop
+/// or the last block.
+struct Plan {
+    k: usize,
+    n: usize,
+    blocks: usize,
+    early_stop: Option<super::EarlyStop>,
+    transient_steps: u64,
+    block_steps: u64,
+    h: f64,
+}
+
+impl Plan {
+    fn drive(&self, map: &mut impl Stepper) -> Result<LyapunovEstimate, LyapunovError> {
+        map.run(self.transient_steps, None)?;
+        let block_time = self.block_steps as f64 * self.h;
+        let mut averages = BlockAverages::new(self.k, self.blocks, block_time);
+        let mut averaged_steps = 0;
+        let mut acc = vec![0.0; self.k];
+        while averages.used() < self.blocks {
+            acc.fill(0.0);
+            map.run(self.block_steps, Some(&mut acc))?;
+            averaged_steps += self.block_steps;
+            if averages.push(&acc, self.early_stop) {
+                break;
             }
         }
-        averaged_steps += block_steps;
-        if averages.push(&acc, s.early_stop) {
-            break;
-        }
+        let stats = Stats {
+            accepted: map.steps(),
+            rejected: 0,
+            // One right-hand side per state and stage.
+            rhs_calls: map.steps() * 4 * (2 * self.n as u64 + 1),
+        };
+        Ok(averages.finish(stats, averaged_steps))
     }
-    let stats = Stats {
-        accepted: map.steps,
-        rejected: 0,
-        rhs_calls: map.rhs_calls(),
-    };
-    Ok(averages.finish(stats, averaged_steps))
 }
 
 #[cfg(test)]
@@ -306,5 +362,93 @@ mod tests {
         assert!(steps_of(1.0025, 0.005, "t").is_err());
         assert!(steps_of(0.001, 0.005, "t").is_err());
         assert_eq!(steps_of(0.0, 0.005, "t").unwrap(), 0);
+    }
+
+    /// The oscillator with its specialised kernels hidden: the generic map path.
+    struct Generic(crate::model::Oscillator);
+    impl DynamicalSystem for Generic {
+        fn dim(&self) -> usize {
+            3
+        }
+        fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
+            self.0.rhs(t, y, dy)
+        }
+        fn rhs_many(&self, t: f64, ys: &[f64], dys: &mut [f64]) {
+            self.0.rhs_many(t, ys, dys)
+        }
+    }
+
+    fn oscillator(set: &[(crate::params::ParamName, f64)]) -> crate::model::Oscillator {
+        let mut r = crate::params::RawParams::default();
+        for (n, v) in set {
+            r.set(*n, *v);
+        }
+        crate::model::Oscillator::new(r.check().unwrap())
+    }
+
+    #[test]
+    fn the_oscillator_lanes_are_the_generic_map_bit_for_bit() {
+        use crate::params::ParamName::{Omega, ZBa, ZMax, K1, K2};
+        // P2 points: regular, the centre (λ1 ≈ 0) and chaotic (docs/methods.md §8), one
+        // with constant deflections; the largest exponent and the whole spectrum; a start
+        // off rest at t0 ≠ 0; the early stop and fixed blocks.
+        let points = [
+            oscillator(&[(K1, 0.65), (K2, 0.35), (Omega, 0.6)]),
+            oscillator(&[(K1, 0.75), (K2, 0.25), (Omega, 0.6)]),
+            oscillator(&[(K1, 0.83125), (K2, 0.1283), (Omega, 0.6)]),
+            oscillator(&[(K1, 1.0), (K2, 0.1), (ZMax, 0.003), (ZBa, 0.002)]),
+        ];
+        for (i, o) in points.iter().enumerate() {
+            for (mode, t0, x0) in [
+                (super::super::Mode::Largest, 0.0, [0.0; 3]),
+                (super::super::Mode::Spectrum, 1.25, [0.01, -0.02, 0.0005]),
+            ] {
+                let s = LyapunovSettings {
+                    mode,
+                    t_transient: 20.0,
+                    t_average: 60.0,
+                    blocks: 6,
+                    early_stop: if i % 2 == 0 {
+                        None
+                    } else {
+                        LyapunovSettings::paper().early_stop
+                    },
+                    ..LyapunovSettings::paper()
+                };
+                let lanes = estimate(o, t0, &x0, &s, 1e-4, 0.005).unwrap();
+                let generic = estimate(&Generic(*o), t0, &x0, &s, 1e-4, 0.005).unwrap();
+                let bits = |e: &LyapunovEstimate| {
+                    (
+                        e.exponents
+                            .iter()
+                            .chain(&e.uncertainty)
+                            .map(|v| v.to_bits())
+                            .collect::<Vec<_>>(),
+                        e.t_averaged.to_bits(),
+                        e.stats,
+                    )
+                };
+                assert_eq!(bits(&lanes), bits(&generic), "point {i}, {mode:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_diverging_oscillator_fails_alike_on_both_paths() {
+        // From a displacement whose cube overflows, the first step is not finite: both
+        // paths name the same time.
+        let o = oscillator(&[]);
+        let s = LyapunovSettings {
+            t_transient: 0.0,
+            t_average: 50.0,
+            blocks: 5,
+            early_stop: None,
+            ..LyapunovSettings::paper()
+        };
+        let x0 = [1e110, 0.0, 0.0];
+        let a = estimate(&o, 0.0, &x0, &s, 1e-4, 0.005).unwrap_err();
+        let b = estimate(&Generic(o), 0.0, &x0, &s, 1e-4, 0.005).unwrap_err();
+        assert_eq!(a.to_string(), b.to_string());
+        assert!(a.to_string().contains("diverged at t = 0.005"), "{a}");
     }
 }

@@ -96,7 +96,7 @@ pub fn interval(lle: f64, se: f64, blocks: usize, level: f64) -> (f64, f64) {
 /// (`λ1 ≥ 0`) is [`LyapunovEstimate::chaotic`].
 pub fn verdict(lle: f64, se: f64, blocks: usize, t_averaged: f64) -> Verdict {
     let (lo, hi) = interval(lle, se, blocks, 0.95);
-    let margin = NEUTRAL_GROWTH.ln() / t_averaged;
+    let margin = crate::elementary::ln(NEUTRAL_GROWTH) / t_averaged;
     if lo > margin {
         Verdict::Chaotic
     } else if hi < -margin {
