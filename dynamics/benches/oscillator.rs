@@ -78,7 +78,9 @@ fn lanes(c: &mut Criterion) {
     // States in and around the α transition zone, as the 7 states of a map step are.
     let x = [0.1; LANES];
     let v = [0.05, 0.051, 0.049, 0.05, 0.05, 0.05, 0.05, 0.05];
-    let z = [0.0018, 0.0018, 0.0018, 0.0018, 0.0018, 0.00181, 0.00179, 0.0018];
+    let z = [
+        0.0018, 0.0018, 0.0018, 0.0018, 0.0018, 0.00181, 0.00179, 0.0018,
+    ];
     let mut dy = [[0.0; LANES]; 3];
     c.bench_function("rhs_lanes_8_states", |b| {
         b.iter(|| {
@@ -120,11 +122,19 @@ fn paper_estimator(c: &mut Criterion) {
     let mut g = c.benchmark_group("paper_estimator_800s");
     g.sample_size(10);
     g.bench_function("lanes", |b| {
-        b.iter(|| estimate_exponents(&o, 0.0, &[0.0; 3], &s, &solver).unwrap().exponents[0])
+        b.iter(|| {
+            estimate_exponents(&o, 0.0, &[0.0; 3], &s, &solver)
+                .unwrap()
+                .exponents[0]
+        })
     });
     g.bench_function("generic", |b| {
         let gen = Generic(o);
-        b.iter(|| estimate_exponents(&gen, 0.0, &[0.0; 3], &s, &solver).unwrap().exponents[0])
+        b.iter(|| {
+            estimate_exponents(&gen, 0.0, &[0.0; 3], &s, &solver)
+                .unwrap()
+                .exponents[0]
+        })
     });
     g.finish();
 }
