@@ -60,6 +60,6 @@ pub mod prelude {
     pub use crate::lyapunov::{
         Lyapunov, LyapunovError, LyapunovEstimate, LyapunovSettings, Method, Preset, Verdict,
     };
-    pub use crate::ode::SolverOptions;
+    pub use crate::ode::{Dopri5, SolverOptions};
     pub use crate::system::DynamicalSystem;
 }

@@ -289,7 +289,10 @@ pub(crate) fn estimate_flow<S: DynamicalSystem>(
         let mut ignore = 0;
         run_to(&mut solver, t_min_end, None, &mut ignore)?;
     }
-    Ok(averages.finish(solver.stats(), averaged_steps))
+    let target_met = extras.precision.map(|p| averages.precise(Some(p)));
+    let mut e = averages.finish(solver.stats(), averaged_steps);
+    e.target_met = target_met;
+    Ok(e)
 }
 
 /// Exponents of `sys` from `x0` at `t0` by any [`Method`]: the flow estimators integrate with

@@ -375,13 +375,15 @@ impl<S: DynamicalSystem> Dopri5<S> {
         }
     }
 
-    /// Integrates up to `t_end` (setting it as the stop time), returning the final state.
-    pub fn integrate_to(&mut self, t_end: f64) -> Result<&[f64], OdeError> {
+    /// Integrates up to `t_end` (setting it as the stop time), returning a copy of the final
+    /// state (a copy, so that the integrator can be asked for `t()` or stepped on while the
+    /// state is held).
+    pub fn integrate_to(&mut self, t_end: f64) -> Result<Vec<f64>, OdeError> {
         self.set_stop_time(t_end);
         while self.t < t_end {
             self.step()?;
         }
-        Ok(&self.y)
+        Ok(self.y.clone())
     }
 
     /// Writes the dense-output state at `t ∈ [t_prev, t]` into `out`.

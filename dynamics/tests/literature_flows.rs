@@ -96,7 +96,7 @@ fn sign_preset_interval_covers_the_published_exponents() {
         let (mut covered, mut chaotic) = (0, 0);
         for k in 1..=100 {
             let t0 = 500.0 + 37.0 * k as f64;
-            let x = orbit.integrate_to(t0).unwrap().to_vec();
+            let x = orbit.integrate_to(t0).unwrap();
             let e = Lyapunov::new(f).start_time(t0).run(&x).unwrap();
             let (lo, hi) = e.interval(0.95);
             covered += usize::from(lo <= f.published && f.published <= hi);
@@ -168,8 +168,8 @@ fn a_decaying_trajectory_gets_its_exponents_to_1e_4() {
         &damped,
         0.0,
         damped.x0,
-        b.settings(),
-        b.solver_options(),
+        &b.settings(),
+        &b.solver_options(),
         0.0,
         |_| {},
     )

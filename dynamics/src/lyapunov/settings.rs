@@ -36,6 +36,19 @@ pub enum Method {
     },
 }
 
+impl std::fmt::Display for Method {
+    /// `perturbation (δ = 1e-6)`, `tangent`, `paper's map (δ = 0.0001, h = 0.005)`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Method::Perturbation { delta } => write!(f, "perturbation (δ = {delta:e})"),
+            Method::Tangent => f.write_str("tangent"),
+            Method::AxisJacobian { delta, step } => {
+                write!(f, "paper's map (δ = {delta}, h = {step})")
+            }
+        }
+    }
+}
+
 /// The paper's perturbation of every state component, `Δ = 1e-4 [1, 1, 1]ᵀ`.
 pub const PAPER_DELTA: f64 = 1e-4;
 
@@ -97,9 +110,9 @@ pub struct LyapunovSettings {
     pub mode: Mode,
     /// Jacobian estimate.
     pub method: Method,
-    /// Transient discarded before averaging (s).
+    /// Transient discarded before averaging (in the system's time unit).
     pub t_transient: f64,
-    /// Longest averaging time after the transient (s).
+    /// Longest averaging time after the transient (in the system's time unit).
     pub t_average: f64,
     /// Number of equal blocks of `t_average`; the spread of the block estimates gives the
     /// uncertainty. At least 2.

@@ -8,18 +8,24 @@ use crate::ode::Stats;
 /// Exponents with their uncertainty.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LyapunovEstimate {
-    /// `λ1 ≥ λ2 ≥ …` (natural log, per second); one value in [`super::Mode::Largest`].
+    /// `λ1 ≥ λ2 ≥ …` (natural log, per unit of the system's time); one value in
+    /// [`super::Mode::Largest`].
     pub exponents: Vec<f64>,
     /// Standard error of each exponent from the spread of the block estimates.
     pub uncertainty: Vec<f64>,
     /// The block estimates of `λ1`.
     pub blocks: Vec<f64>,
-    /// Averaging time actually used (s); shorter than `t_average` after an early stop.
+    /// Averaging time actually used (in the system's time unit); shorter than `t_average`
+    /// after an early stop.
     pub t_averaged: f64,
     /// Integrator work for the augmented system.
     pub stats: Stats,
     /// Steps of the averaging phase (re-orthonormalisations).
     pub averaged_steps: u64,
+    /// Whether the run met a precision target it had ([`super::Preset::Value`]: the 95 %
+    /// half-width within 1 % of `|λ1|`): `Some(false)` when it stopped at its time cap
+    /// without it, `None` for a run without a target. See [`LyapunovEstimate::met_target`].
+    pub target_met: Option<bool>,
 }
 
 impl LyapunovEstimate {
@@ -38,6 +44,13 @@ impl LyapunovEstimate {
     /// of the block estimates ± `t_{(1+level)/2, b−1}` standard errors, `b` blocks.
     pub fn interval(&self, level: f64) -> (f64, f64) {
         interval(self.lle(), self.uncertainty[0], self.blocks.len(), level)
+    }
+
+    /// `Some(true)` if the run met its precision target, `Some(false)` if it stopped at its
+    /// time cap without it (the value is then less precise than the target said), `None` if
+    /// it had none (the sign preset, the studies' settings).
+    pub fn met_target(&self) -> Option<bool> {
+        self.target_met
     }
 
     /// Chaotic, regular or undecided: see [`verdict`].
@@ -181,7 +194,42 @@ impl BlockAverages {
             t_averaged,
             stats,
             averaged_steps,
+            target_met: None,
         }
+    }
+}
+
+impl std::fmt::Display for LyapunovEstimate {
+    /// `λ1 = 0.0714 ± 0.0012 (95 % [0.0690, 0.0738]) over 1000 in 10 blocks: chaotic`, with
+    /// the other exponents of a spectrum and a missed precision target named.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (lo, hi) = self.interval(0.95);
+        write!(
+            f,
+            "λ1 = {:.6} ± {:.6} (95 % [{lo:.6}, {hi:.6}]) over {} in {} blocks: {}",
+            self.lle(),
+            self.uncertainty[0],
+            self.t_averaged,
+            self.blocks.len(),
+            self.verdict()
+        )?;
+        if self.exponents.len() > 1 {
+            write!(f, "; spectrum")?;
+            for (l, u) in self.exponents.iter().zip(&self.uncertainty) {
+                write!(f, " {l:.6}±{u:.6}")?;
+            }
+        }
+        if self.target_met == Some(false) {
+            write!(f, "; precision target NOT met (stopped at the time cap)")?;
+        }
+        Ok(())
+    }
+}
+
+impl std::fmt::Display for Verdict {
+    /// `chaotic`, `regular` or `undecided`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 
