@@ -123,7 +123,7 @@ fn paper_estimator(c: &mut Criterion) {
     g.sample_size(10);
     g.bench_function("lanes", |b| {
         b.iter(|| {
-            estimate_exponents(&o, 0.0, &[0.0; 3], &s, &solver)
+            estimate_exponents(o, 0.0, &[0.0; 3], &s, &solver)
                 .unwrap()
                 .exponents[0]
         })

@@ -24,6 +24,10 @@
 //! - [`ln`]: < 0.79 ulp for every positive normal or subnormal x; −∞ at ±0, NaN below 0 and
 //!   for NaN, +∞ at +∞.
 
+// The constants are written as their sources publish them (fdlibm's, with 21 digits), so
+// that they can be checked against them; each rounds to the double the source intends.
+#![allow(clippy::excessive_precision)]
+
 /// 1.5·2⁵²: adding and subtracting it rounds a double of magnitude < 2⁵¹ to an integer
 /// (round to nearest, ties to even), and the integer sits in the low bits of the sum.
 const ROUND: f64 = 6755399441055744.0;
@@ -67,14 +71,8 @@ pub fn exp_lanes<const L: usize>(x: [f64; L]) -> [f64; L] {
 /// The operations of one lane of [`exp_lanes`]: straight-line, selects only.
 #[inline(always)]
 fn exp_one(x: f64) -> f64 {
-    // Clamp (NaN compares false and stays NaN): the scaling below stays finite in k.
-    let xc = if x < EXP_MIN {
-        EXP_MIN
-    } else if x > EXP_MAX {
-        EXP_MAX
-    } else {
-        x
-    };
+    // Clamp (NaN stays NaN): the scaling below stays finite in k.
+    let xc = x.clamp(EXP_MIN, EXP_MAX);
     let kr = xc * LOG2_E + ROUND;
     let k = kr - ROUND;
     let hi = xc - k * LN2_HI;
@@ -104,7 +102,7 @@ fn exp_one(x: f64) -> f64 {
     let s1 = f64::from_bits(k1r.to_bits().wrapping_sub(bias) << 52);
     let s2 = f64::from_bits(k2r.to_bits().wrapping_sub(bias) << 52);
     let v = y * s1 * s2;
-    if x != x {
+    if x.is_nan() {
         x
     } else {
         v
@@ -118,7 +116,7 @@ pub fn exp(x: f64) -> f64 {
 }
 
 // π/2 in three parts of 33 bits (fdlibm e_rem_pio2.c) and the tail of the third.
-const INV_PIO2: f64 = 6.36619772367581382433e-01;
+const INV_PIO2: f64 = std::f64::consts::FRAC_2_PI;
 const PIO2_1: f64 = 1.57079632673412561417e+00;
 const PIO2_2: f64 = 6.07710050630396597660e-11;
 const PIO2_3: f64 = 2.02226624871116645580e-21;

@@ -53,9 +53,35 @@ fn a_study_of_protocol_2_resumes_to_the_old_builds_samples() {
     let (status, err) = finish(c, Duration::from_secs(120));
     assert!(status.success(), "{err}");
     assert!(err.contains("60 samples"), "{err}");
-    assert_eq!(
-        std::fs::read_to_string(dir.join("samples.csv")).unwrap(),
-        std::fs::read_to_string(fixture("p0-samples.csv")).unwrap(),
-        "the resumed study's samples differ from the old build's"
+    // The 26 results of the old journal are replayed as they were; the 34 evaluated now
+    // come from this build's numerics (deterministic elementary functions, issue 26), whose
+    // sticking times differ from the old build's libm-based ones in their last digits:
+    // the same points (the sampler's choices do not flip on such differences), values to
+    // 1e-9 relative.
+    let rows = |p: &Path| stickslip_tests::read_csv(p);
+    let (new, old) = (
+        rows(&dir.join("samples.csv")),
+        rows(&fixture("p0-samples.csv")),
     );
+    assert_eq!(new.len(), old.len());
+    for (i, (n, o)) in new.iter().zip(&old).enumerate() {
+        for c in ["order", "id", "batch", "class", "initial", "K1", "K2"] {
+            assert_eq!(n[c], o[c], "row {i}, {c}");
+        }
+        let (a, b): (f64, f64) = (
+            n["sticking_time"].parse().unwrap(),
+            o["sticking_time"].parse().unwrap(),
+        );
+        if i < 26 {
+            assert_eq!(
+                n["sticking_time"], o["sticking_time"],
+                "row {i}: a replayed result changed"
+            );
+        } else {
+            assert!(
+                (a - b).abs() <= 1e-9 * b.abs(),
+                "row {i}: {a} against the old build's {b}"
+            );
+        }
+    }
 }

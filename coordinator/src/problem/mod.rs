@@ -893,7 +893,11 @@ mod tests {
         ] {
             let p = from_toml(text).unwrap();
             let key = p.reference_key(size);
-            let legacy = key.replace("method: Perturbation { delta: 1e-6 }", "delta: Some(1e-6)");
+            // Before issue 26 the key had no numerics; before protocol 2 the estimator was
+            // spelt by its δ alone.
+            let legacy = key
+                .replace(";numerics=2", "")
+                .replace("method: Perturbation { delta: 1e-6 }", "delta: Some(1e-6)");
             assert_ne!(key, legacy, "{}", p.name);
             assert_eq!(fnv1a(&legacy), old, "{}: {legacy}", p.name);
         }
