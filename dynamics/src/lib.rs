@@ -27,6 +27,34 @@
 //! # Ok::<(), LyapunovError>(())
 //! ```
 //!
+//! Bringing the system onto its attractor first, then estimating from there (what
+//! `.transient(t)` does inside one run; hold the state yourself to start several estimates
+//! from it or to look at it):
+//!
+//! ```
+//! use dynamics::prelude::*;
+//!
+//! struct Rossler;
+//! impl DynamicalSystem for Rossler {
+//!     fn dim(&self) -> usize {
+//!         3
+//!     }
+//!     fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+//!         dy[0] = -y[1] - y[2];
+//!         dy[1] = y[0] + 0.2 * y[1];
+//!         dy[2] = 0.2 + y[2] * (y[0] - 5.7);
+//!     }
+//! }
+//!
+//! let mut orbit = Dopri5::new(&Rossler, 0.0, &[1.0, 1.0, 1.0], SolverOptions::default())?;
+//! let x = orbit.integrate_to(500.0)?;
+//! assert_eq!(orbit.t(), 500.0);
+//! let e = Lyapunov::new(&Rossler).transient(0.0).start_time(500.0).run(&x)?;
+//! let (lo, hi) = e.interval(0.95);
+//! assert!(lo < 0.0714 && 0.0714 < hi, "{e}"); // Sprott (2003): 0.0714
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
 //! [`Preset::Sign`] is fast and gives the sign with an honest interval; [`Preset::Value`]
 //! gives the exponent itself to 1 % at 10–400 × the cost (0.3–6.5 s on the flows of
 //! `BENCHMARKS.md`). `examples/user_flow.rs` studies a
