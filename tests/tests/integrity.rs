@@ -400,7 +400,7 @@ fn metrics_name_the_reference_by_its_absolute_path() {
         ])
         .args([
             "--reference",
-            "data/reference/P1-5000-70fde9b480d373e3.csv",
+            "data/reference/P1-5000-3c9c9201358cfb3f.csv",
             "-o",
         ])
         .arg(&dir)
@@ -417,7 +417,7 @@ fn metrics_name_the_reference_by_its_absolute_path() {
     let path = m["reference"]["path"].as_str().unwrap().to_owned();
     assert!(std::path::Path::new(&path).is_absolute(), "{path}");
     let want =
-        std::fs::canonicalize(repo.join("data/reference/P1-5000-70fde9b480d373e3.csv")).unwrap();
+        std::fs::canonicalize(repo.join("data/reference/P1-5000-3c9c9201358cfb3f.csv")).unwrap();
     assert_eq!(std::path::PathBuf::from(&path), want);
 }
 

@@ -55,9 +55,11 @@ fn a_study_of_protocol_2_resumes_to_the_old_builds_samples() {
     assert!(err.contains("60 samples"), "{err}");
     // The 26 results of the old journal are replayed as they were; the 34 evaluated now
     // come from this build's numerics (deterministic elementary functions, issue 26), whose
-    // sticking times differ from the old build's libm-based ones in their last digits:
-    // the same points (the sampler's choices do not flip on such differences), values to
-    // 1e-9 relative.
+    // sticking times differ from the old build's libm-based ones at the integrator's
+    // tolerance (the step-size factors are computed differently, so the steps differ:
+    // 4e-7 relative here; over P0's 10 000 reference points 72 % within 1e-6, the largest
+    // 6e-3 where a short stick near the threshold comes or goes): the same points (the
+    // sampler's choices do not flip on these), values to 1e-4 relative.
     let rows = |p: &Path| stickslip_tests::read_csv(p);
     let (new, old) = (
         rows(&dir.join("samples.csv")),
@@ -79,7 +81,7 @@ fn a_study_of_protocol_2_resumes_to_the_old_builds_samples() {
             );
         } else {
             assert!(
-                (a - b).abs() <= 1e-9 * b.abs(),
+                (a - b).abs() <= 1e-4 * b.abs(),
                 "row {i}: {a} against the old build's {b}"
             );
         }

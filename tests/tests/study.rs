@@ -434,7 +434,7 @@ fn a_journal_of_the_previous_format_resumes() {
     let study = Study::new("old");
     let fixture = include_str!("../../coordinator/tests/fixtures/journal-p1-format1.jsonl");
     let reference = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../data/reference/P1-5000-70fde9b480d373e3.csv")
+        .join("../data/reference/P1-5000-3c9c9201358cfb3f.csv")
         .canonicalize()
         .unwrap();
     let mut lines: Vec<String> = fixture.lines().map(str::to_owned).collect();
