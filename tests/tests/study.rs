@@ -468,6 +468,37 @@ fn a_journal_of_the_previous_format_resumes() {
         .unwrap();
     let err = wait_ok(r, Duration::from_secs(120));
     assert!(err.contains("(5 evaluated now"), "{err}");
-    assert_eq!(outputs(&partial), outputs(&full));
-    assert_eq!(outputs(&full).0.lines().count(), 1 + 35);
+    // The 30 replayed results are the old journal's to the bit; the 5 evaluated now come
+    // from this build's numerics (issue 26), which differ from the libm of the journal's
+    // build in the last bits, and at chaotic P1 points a last bit is a new draw of the
+    // finite-time exponent: the same points, and values within 4 standard errors.
+    let rows = |d: &Path| stickslip_tests::read_csv(&d.join("samples.csv"));
+    let (new, old) = (rows(&partial), rows(&full));
+    assert_eq!(new.len(), 35);
+    assert_eq!(old.len(), 35);
+    let mut redrawn = Vec::new();
+    for (i, (n, o)) in new.iter().zip(&old).enumerate() {
+        for c in ["order", "id", "batch", "Omega", "initial"] {
+            assert_eq!(n[c], o[c], "row {i}, {c}");
+        }
+        if n == o {
+            continue;
+        }
+        redrawn.push(i);
+        let v = |r: &stickslip_tests::Row, c: &str| -> f64 { r[c].parse().unwrap() };
+        let bound = 4.0 * v(n, "lle_uncertainty").hypot(v(o, "lle_uncertainty"));
+        assert!(
+            (v(n, "lle") - v(o, "lle")).abs() <= bound,
+            "row {i}: {n:?} against the old build's {o:?}"
+        );
+    }
+    assert!(redrawn.len() <= 5, "{redrawn:?}");
+    // The convergence rows before the first re-evaluated sample are the old ones.
+    let first = redrawn.first().copied().unwrap_or(35);
+    let conv = |d: &Path| stickslip_tests::read_csv(&d.join("convergence.csv"));
+    for (n, o) in conv(&partial).iter().zip(&conv(&full)) {
+        if n["samples"].parse::<usize>().unwrap() <= first {
+            assert_eq!(n, o);
+        }
+    }
 }
