@@ -138,12 +138,7 @@ pub(crate) fn estimate_flow<S: DynamicalSystem>(
 ) -> Result<LyapunovEstimate, LyapunovError> {
     s.validate()?;
     let n = sys.dim();
-    if x0.len() != n {
-        return Err(LyapunovError::DimensionMismatch {
-            expected: n,
-            got: x0.len(),
-        });
-    }
+    check_start(n, t0, x0)?;
     let k = s.columns(n);
     let (tangent, delta, m) = match s.method {
         Method::AxisJacobian { .. } => {
@@ -307,16 +302,41 @@ pub fn estimate_exponents<S: DynamicalSystem>(
     match s.method {
         Method::AxisJacobian { delta, step } => {
             s.validate()?;
-            if x0.len() != sys.dim() {
-                return Err(LyapunovError::DimensionMismatch {
-                    expected: sys.dim(),
-                    got: x0.len(),
-                });
-            }
+            check_start(sys.dim(), t0, x0)?;
             map::estimate(&sys, t0, x0, s, delta, step)
         }
         _ => estimate(sys, t0, x0, s, solver, 0.0, |_| {}),
     }
+}
+
+/// The start of an estimate: a system with a state, a finite start time, a finite state of
+/// the system's dimension (typed errors, never a panic further in).
+fn check_start(n: usize, t0: f64, x0: &[f64]) -> Result<(), LyapunovError> {
+    if n == 0 {
+        return Err(LyapunovError::InvalidSetting {
+            name: "dimension",
+            reason: "the system has no state variables (dim() = 0)",
+        });
+    }
+    if !t0.is_finite() {
+        return Err(LyapunovError::InvalidSetting {
+            name: "start_time",
+            reason: "must be finite",
+        });
+    }
+    if x0.len() != n {
+        return Err(LyapunovError::DimensionMismatch {
+            expected: n,
+            got: x0.len(),
+        });
+    }
+    if x0.iter().any(|v| !v.is_finite()) {
+        return Err(LyapunovError::InvalidSetting {
+            name: "initial state",
+            reason: "every component must be finite",
+        });
+    }
+    Ok(())
 }
 
 /// Writes the companions for frame `q` around the reference `y[..n]`.

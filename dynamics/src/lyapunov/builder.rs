@@ -425,4 +425,36 @@ mod tests {
         assert_eq!(e.met_target(), None);
         assert!(!e.to_string().contains("target"), "{e}");
     }
+
+    /// A system without state, a non-finite start time or state: typed errors naming the
+    /// input, on every method, never a panic.
+    #[test]
+    fn bad_starts_are_typed_errors() {
+        struct Empty;
+        impl DynamicalSystem for Empty {
+            fn dim(&self) -> usize {
+                0
+            }
+            fn rhs(&self, _t: f64, _y: &[f64], _dy: &mut [f64]) {}
+        }
+        let paper = Method::AxisJacobian {
+            delta: 1e-4,
+            step: 0.005,
+        };
+        for m in [Method::Perturbation { delta: 1e-6 }, paper] {
+            let e = Lyapunov::new(Empty).method(m).run(&[]).unwrap_err();
+            assert!(e.to_string().contains("dim() = 0"), "{e}");
+            let e = Lyapunov::new(Flow)
+                .method(m)
+                .start_time(f64::NAN)
+                .run(&[1.0, 0.0])
+                .unwrap_err();
+            assert!(e.to_string().contains("start_time: must be finite"), "{e}");
+            let e = Lyapunov::new(Flow)
+                .method(m)
+                .run(&[f64::INFINITY, 0.0])
+                .unwrap_err();
+            assert!(e.to_string().contains("initial state"), "{e}");
+        }
+    }
 }
