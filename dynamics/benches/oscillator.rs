@@ -98,20 +98,6 @@ fn lanes(c: &mut Criterion) {
     c.bench_function("libm_sin", |b| b.iter(|| black_box(123.4f64).sin()));
 }
 
-/// The oscillator without its specialised kernels: the generic map path.
-struct Generic(Oscillator);
-impl DynamicalSystem for Generic {
-    fn dim(&self) -> usize {
-        3
-    }
-    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
-        self.0.rhs(t, y, dy)
-    }
-    fn rhs_many(&self, t: f64, ys: &[f64], dys: &mut [f64]) {
-        self.0.rhs_many(t, ys, dys)
-    }
-}
-
 fn paper_estimator(c: &mut Criterion) {
     use dynamics::lyapunov::{estimate_exponents, LyapunovSettings};
     use dynamics::ode::SolverOptions;
@@ -129,9 +115,9 @@ fn paper_estimator(c: &mut Criterion) {
         })
     });
     g.bench_function("generic", |b| {
-        let gen = Generic(o);
+        let gen = dynamics::system::Unspecialised(o);
         b.iter(|| {
-            estimate_exponents(&gen, 0.0, &[0.0; 3], &s, &solver)
+            estimate_exponents(gen, 0.0, &[0.0; 3], &s, &solver)
                 .unwrap()
                 .exponents[0]
         })

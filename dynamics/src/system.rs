@@ -39,6 +39,27 @@ pub trait DynamicalSystem {
     }
 }
 
+/// `S` with its specialised kernels hidden: the estimators take their generic paths
+/// (the paper's map through [`DynamicalSystem::rhs_many`], not the oscillator's lanes).
+/// The two must give the same bits; tests and benchmarks compare them through this.
+#[derive(Debug, Clone, Copy)]
+pub struct Unspecialised<S>(pub S);
+
+impl<S: DynamicalSystem> DynamicalSystem for Unspecialised<S> {
+    fn dim(&self) -> usize {
+        self.0.dim()
+    }
+    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
+        self.0.rhs(t, y, dy)
+    }
+    fn rhs_many(&self, t: f64, ys: &[f64], dys: &mut [f64]) {
+        self.0.rhs_many(t, ys, dys)
+    }
+    fn jacobian(&self, t: f64, y: &[f64], jac: &mut [f64]) -> bool {
+        self.0.jacobian(t, y, jac)
+    }
+}
+
 impl<S: DynamicalSystem + ?Sized> DynamicalSystem for &S {
     fn dim(&self) -> usize {
         (**self).dim()

@@ -364,19 +364,8 @@ mod tests {
         assert_eq!(steps_of(0.0, 0.005, "t").unwrap(), 0);
     }
 
-    /// The oscillator with its specialised kernels hidden: the generic map path.
-    struct Generic(crate::model::Oscillator);
-    impl DynamicalSystem for Generic {
-        fn dim(&self) -> usize {
-            3
-        }
-        fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
-            self.0.rhs(t, y, dy)
-        }
-        fn rhs_many(&self, t: f64, ys: &[f64], dys: &mut [f64]) {
-            self.0.rhs_many(t, ys, dys)
-        }
-    }
+    // The oscillator with its specialised kernels hidden: the generic map path.
+    use crate::system::Unspecialised as Generic;
 
     fn oscillator(set: &[(crate::params::ParamName, f64)]) -> crate::model::Oscillator {
         let mut r = crate::params::RawParams::default();
