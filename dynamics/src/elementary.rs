@@ -59,6 +59,10 @@ const EXP_MIN: f64 = -746.0;
 const EXP_MAX: f64 = 710.0;
 
 /// `exp` of every lane (see the module for the error bound).
+///
+/// The lane functions index into an output array rather than call `x.map(exp_one)`: the
+/// compiler vectorises the loop and not the `map` (the paper's estimator took 153 ms
+/// instead of 106 with `map`).
 #[inline(always)]
 pub fn exp_lanes<const L: usize>(x: [f64; L]) -> [f64; L] {
     let mut out = [0.0; L];
