@@ -9,8 +9,10 @@ use std::time::{Duration, Instant};
 
 /// Path of a binary of this workspace, built by the same `cargo test` run.
 ///
-/// Cargo builds the `worker` and `coordinator` binaries for their own packages' integration
-/// tests; they land in the profile directory, one level above this test executable's `deps/`.
+/// Cargo builds a package's binaries only for that package's own integration tests, so every
+/// package whose binaries these tests run (`worker`, `coordinator`, the model examples) has
+/// integration tests of its own; the binaries land in the profile directory, one level above
+/// this test executable's `deps/`.
 pub fn bin(name: &str) -> PathBuf {
     let exe = std::env::current_exe().expect("test executable path");
     let profile_dir = exe
