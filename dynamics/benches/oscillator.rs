@@ -99,7 +99,7 @@ fn lanes(c: &mut Criterion) {
 }
 
 fn paper_estimator(c: &mut Criterion) {
-    use dynamics::lyapunov::{estimate_exponents, LyapunovSettings};
+    use dynamics::lyapunov::{Lyapunov, LyapunovSettings};
     use dynamics::ode::SolverOptions;
     let mut s = LyapunovSettings::paper();
     s.early_stop = None;
@@ -109,7 +109,8 @@ fn paper_estimator(c: &mut Criterion) {
     g.sample_size(10);
     g.bench_function("lanes", |b| {
         b.iter(|| {
-            estimate_exponents(o, 0.0, &[0.0; 3], &s, &solver)
+            Lyapunov::with_settings(o, s, solver)
+                .run(&[0.0; 3])
                 .unwrap()
                 .exponents[0]
         })
@@ -117,7 +118,8 @@ fn paper_estimator(c: &mut Criterion) {
     g.bench_function("generic", |b| {
         let gen = dynamics::system::Unspecialised(o);
         b.iter(|| {
-            estimate_exponents(gen, 0.0, &[0.0; 3], &s, &solver)
+            Lyapunov::with_settings(gen, s, solver)
+                .run(&[0.0; 3])
                 .unwrap()
                 .exponents[0]
         })

@@ -36,7 +36,7 @@ fn main() -> Result<(), LyapunovError> {
         let e = Lyapunov::new(&system)
             .preset(preset)
             .run(&[1.0, 1.0, 1.0])?;
-        let (lo, hi) = e.interval(0.95);
+        let (lo, hi) = e.interval95();
         println!(
             "{preset:?}: λ1 = {:.5}, 95 % interval [{lo:.5}, {hi:.5}], {:?}, averaged over {} \
              time units, {} steps, {:.2} s",

@@ -46,7 +46,7 @@ impl Default for EvalSettings {
             solver: LLE_SOLVER,
             sticking: StickingSettings::default(),
             roots: RootOptions::default(),
-            lyapunov: Some(LyapunovSettings::default()),
+            lyapunov: Some(LyapunovSettings::perturbation()),
         }
     }
 }
@@ -239,8 +239,14 @@ pub fn evaluate(p: &Params, s: &EvalSettings) -> Result<Evaluation, EvalError> {
         // The paper's map estimator runs on its own fixed-step trajectory; the sticking time
         // keeps its adaptive, event-located measurement on a separate integration.
         let sticking = measure_sticking(p, s)?;
-        let est =
-            lyapunov::estimate_exponents(Oscillator::new(*p), 0.0, &INITIAL_STATE, ls, &s.solver)?;
+        let est = lyapunov::estimate_exponents(
+            Oscillator::new(*p),
+            0.0,
+            &INITIAL_STATE,
+            ls,
+            &s.solver,
+            lyapunov::FlowExtras::default(),
+        )?;
         if let lyapunov::Method::AxisJacobian { step, .. } = ls.method {
             if est.lle() > UNSTABLE_LLE {
                 return Err(EvalError::UnstableMap {

@@ -50,7 +50,7 @@
 //! let x = orbit.integrate_to(500.0)?;
 //! assert_eq!(orbit.t(), 500.0);
 //! let e = Lyapunov::new(&Rossler).transient(0.0).start_time(500.0).run(&x)?;
-//! let (lo, hi) = e.interval(0.95);
+//! let (lo, hi) = e.interval95();
 //! assert!(lo < 0.0714 && 0.0714 < hi, "{e}"); // Sprott (2003): 0.0714
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```

@@ -84,8 +84,10 @@ impl<S: DynamicalSystem> DynamicalSystem for Augmented<S> {
 /// Drives an estimate with the integrator options `solver`. `observe` is called after every
 /// accepted step with the integrator, before the companions are reset, so that other
 /// quantities (the sticking time) can be measured on the reference trajectory `y[..n]` of
-/// the same integration; integration runs at least until `t_min_end`.
-pub fn estimate<S: DynamicalSystem>(
+/// the same integration; integration runs at least until `t_min_end`. The oscillator's
+/// evaluations (`crate::eval`) use it; users go through [`Lyapunov`], which adds the frame
+/// control, the escape bound and the time-scale check.
+pub(crate) fn estimate<S: DynamicalSystem>(
     sys: S,
     t0: f64,
     x0: &[f64],
@@ -107,13 +109,18 @@ pub fn estimate<S: DynamicalSystem>(
 }
 
 /// What the builder adds to [`estimate`]: the companions' frame in the step-size control,
-/// and a stop once the exponent is known to a relative precision.
+/// a stop once the exponent is known to a relative precision, the escape bound, and the
+/// check of the blocks against the system's own time scale.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub(crate) struct FlowExtras {
     /// Control the local error of the frame too ([`Dopri5::control_companions`]).
     pub frame_control: bool,
     /// Stop once the 95 % interval's half-width is below this fraction of `|λ1|`.
     pub precision: Option<Precision>,
+    /// When the trajectory counts as escaped.
+    pub escape: Option<EscapeBound>,
+    /// Refuse blocks shorter than `|y| / |f(t, y)|` at the start of the averaging.
+    pub scale_check: bool,
 }
 
 /// A stop on the relative precision of `λ1`.
@@ -123,6 +130,67 @@ pub(crate) struct Precision {
     pub min_blocks: usize,
     /// Half-width of the 95 % Student-t interval over `|λ1|`.
     pub relative: f64,
+}
+
+/// The bound on `max |y_i|` of the trajectory past which it counts as escaped.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EscapeBound {
+    /// This factor times the largest `max |y_i|` of the start and the transient (at least
+    /// 1), checked during the averaging: an orbit that grows a thousandfold beyond where it
+    /// has been is leaving. The builder's default, with factor [`ESCAPE_FACTOR`].
+    Relative(f64),
+    /// A fixed bound, checked from the start (`f64::INFINITY`: never).
+    Absolute(f64),
+}
+
+/// The default [`EscapeBound::Relative`] factor.
+pub const ESCAPE_FACTOR: f64 = 1e3;
+
+impl EscapeBound {
+    /// The bound in force during the transient.
+    fn during_transient(self) -> f64 {
+        match self {
+            EscapeBound::Relative(_) => f64::INFINITY,
+            EscapeBound::Absolute(b) => b,
+        }
+    }
+
+    /// The bound in force during the averaging, after a transient that reached `peak`.
+    fn during_averaging(self, peak: f64) -> f64 {
+        match self {
+            EscapeBound::Relative(f) => f * peak.max(1.0),
+            EscapeBound::Absolute(b) => b,
+        }
+    }
+}
+
+/// `max |y_i|`.
+pub(crate) fn max_abs(y: &[f64]) -> f64 {
+    y.iter().fold(0.0, |m: f64, v| m.max(v.abs()))
+}
+
+/// The system's own time scale at `(t, y)`: the time `|y| / |f(t, y)|` (Euclidean norms)
+/// it takes to move by its own size; `None` where `f` vanishes or is not finite.
+pub(crate) fn own_time_scale<S: DynamicalSystem>(sys: &S, t: f64, y: &[f64]) -> Option<f64> {
+    let mut f = vec![0.0; y.len()];
+    sys.rhs(t, y, &mut f);
+    let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let (ny, nf) = (norm(y), norm(&f));
+    (nf > 0.0 && nf.is_finite() && ny.is_finite()).then(|| ny / nf)
+}
+
+/// [`LyapunovError::TooShort`] if blocks of `block` are shorter than the system's own
+/// time scale at `(t, y)`.
+pub(crate) fn check_block_scale<S: DynamicalSystem>(
+    sys: &S,
+    t: f64,
+    y: &[f64],
+    block: f64,
+) -> Result<(), LyapunovError> {
+    match own_time_scale(sys, t, y) {
+        Some(scale) if block < scale => Err(LyapunovError::TooShort { block, scale }),
+        _ => Ok(()),
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -194,11 +262,14 @@ pub(crate) fn estimate_flow<S: DynamicalSystem>(
 
     let max_growth2 = s.max_growth * s.max_growth;
     // Advances to `stop`, re-orthonormalising as needed; accumulates ln R into `acc` (when
-    // given) and the step count.
+    // given) and the step count; `escape` bounds max |y_i| of the reference, whose largest
+    // value goes into `peak`.
     let mut run_to = |solver: &mut Dopri5<Augmented<S>>,
                       stop: f64,
                       mut acc: Option<&mut [f64]>,
-                      steps: &mut u64|
+                      steps: &mut u64,
+                      escape: f64,
+                      peak: &mut f64|
      -> Result<(), LyapunovError> {
         solver.set_stop_time(stop);
         // The step budget is per stretch (transient, each block), not per run.
@@ -207,11 +278,39 @@ pub(crate) fn estimate_flow<S: DynamicalSystem>(
         loop {
             let status = solver.step().map_err(|e| match e {
                 OdeError::NonFinite { t } => LyapunovError::Diverged { t, so_far: None },
+                OdeError::NonFiniteRhs {
+                    t,
+                    component,
+                    value,
+                } => LyapunovError::RhsNotFinite {
+                    t,
+                    component: component % n,
+                    value,
+                    companion: component >= n,
+                    so_far: None,
+                },
+                OdeError::MaxStepsExceeded { t, steps } => LyapunovError::StepBudget {
+                    t,
+                    steps,
+                    norm: max_abs(&solver.y()[..n]),
+                    step: solver.last_step(),
+                    so_far: None,
+                },
                 e => e.into(),
             })?;
             if solver.y()[..n].iter().any(|v| !v.is_finite()) {
                 return Err(LyapunovError::Diverged {
                     t: solver.t(),
+                    so_far: None,
+                });
+            }
+            let norm = max_abs(&solver.y()[..n]);
+            *peak = peak.max(norm);
+            if norm > escape {
+                return Err(LyapunovError::Escaped {
+                    t: solver.t(),
+                    norm,
+                    bound: escape,
                     so_far: None,
                 });
             }
@@ -258,20 +357,42 @@ pub(crate) fn estimate_flow<S: DynamicalSystem>(
         }
     };
 
+    let escape = extras
+        .escape
+        .unwrap_or(EscapeBound::Absolute(f64::INFINITY));
+    let mut peak = max_abs(x0);
     if s.t_transient > 0.0 {
-        run_to(&mut solver, t_avg_start, None, &mut averaged_steps)?;
+        let bound = escape.during_transient();
+        run_to(
+            &mut solver,
+            t_avg_start,
+            None,
+            &mut averaged_steps,
+            bound,
+            &mut peak,
+        )?;
     }
+    if extras.scale_check {
+        let y = &solver.y()[..n];
+        check_block_scale(solver.system().inner(), solver.t(), y, block_len)?;
+    }
+    let bound = escape.during_averaging(peak);
     while averages.used() < s.blocks {
         let mut acc = vec![0.0; k];
         let stop = t_avg_start + (averages.used() + 1) as f64 * block_len;
-        if let Err(e) = run_to(&mut solver, stop, Some(&mut acc), &mut averaged_steps) {
-            return Err(match e {
-                LyapunovError::Diverged { t, .. } => LyapunovError::Diverged {
-                    t,
-                    so_far: (averages.used() > 0)
-                        .then(|| Box::new(averages.snapshot(solver.stats(), averaged_steps))),
-                },
-                e => e,
+        let step = run_to(
+            &mut solver,
+            stop,
+            Some(&mut acc),
+            &mut averaged_steps,
+            bound,
+            &mut peak,
+        );
+        if let Err(e) = step {
+            return Err(if averages.used() > 0 {
+                e.with_so_far(|| averages.snapshot(solver.stats(), averaged_steps))
+            } else {
+                e
             });
         }
         if averages.push(&acc, s.early_stop) || averages.precise(extras.precision) {
@@ -282,7 +403,7 @@ pub(crate) fn estimate_flow<S: DynamicalSystem>(
     let t_min_end = t_min_end.max(solver.t());
     if t_min_end > solver.t() {
         let mut ignore = 0;
-        run_to(&mut solver, t_min_end, None, &mut ignore)?;
+        run_to(&mut solver, t_min_end, None, &mut ignore, bound, &mut peak)?;
     }
     let target_met = extras.precision.map(|p| averages.precise(Some(p)));
     let mut e = averages.finish(solver.stats(), averaged_steps);
@@ -292,20 +413,22 @@ pub(crate) fn estimate_flow<S: DynamicalSystem>(
 
 /// Exponents of `sys` from `x0` at `t0` by any [`Method`]: the flow estimators integrate with
 /// `solver` (adaptive Dormand–Prince), the paper's map estimator ignores it (fixed RK4 steps).
-pub fn estimate_exponents<S: DynamicalSystem>(
+/// The builder's implementation, and the oscillator's for the paper's map.
+pub(crate) fn estimate_exponents<S: DynamicalSystem>(
     sys: S,
     t0: f64,
     x0: &[f64],
     s: &LyapunovSettings,
     solver: &SolverOptions,
+    extras: FlowExtras,
 ) -> Result<LyapunovEstimate, LyapunovError> {
     match s.method {
         Method::AxisJacobian { delta, step } => {
             s.validate()?;
             check_start(sys.dim(), t0, x0)?;
-            map::estimate(&sys, t0, x0, s, delta, step)
+            map::estimate(&sys, t0, x0, s, delta, step, extras)
         }
-        _ => estimate(sys, t0, x0, s, solver, 0.0, |_| {}),
+        _ => estimate_flow(sys, t0, x0, s, solver, 0.0, |_| {}, extras),
     }
 }
 
@@ -445,7 +568,7 @@ mod tests {
                 method,
                 t_transient: 1.0,
                 t_average: 20.0,
-                ..Default::default()
+                ..LyapunovSettings::perturbation()
             };
             let o = SolverOptions::default();
             let e = estimate(Diagonal, 0.0, &[1e-3, 1e-3], &s, &o, 0.0, |_| {}).unwrap();
@@ -459,13 +582,13 @@ mod tests {
     fn rejects_bad_settings() {
         let s = LyapunovSettings {
             blocks: 1,
-            ..Default::default()
+            ..LyapunovSettings::perturbation()
         };
         let o = SolverOptions::default();
         assert!(estimate(Diagonal, 0.0, &[0.0, 0.0], &s, &o, 0.0, |_| {}).is_err());
         let s = LyapunovSettings {
             method: Method::Perturbation { delta: 0.0 },
-            ..Default::default()
+            ..LyapunovSettings::perturbation()
         };
         assert!(matches!(
             s.validate(),

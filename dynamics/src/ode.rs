@@ -142,12 +142,33 @@ pub enum OdeError {
         /// The budget that ran out.
         steps: u64,
     },
-    /// The right-hand side produced a NaN or an infinity.
+    /// The state left the finite numbers (a trajectory that diverged), or a non-finite
+    /// start was given.
     #[error("non-finite state at t = {t}")]
     NonFinite {
         /// Time of failure.
         t: f64,
     },
+    /// The right-hand side returned a NaN or an infinity at a finite state: a property of
+    /// the system (a logarithm or square root outside its domain, a division by zero), not
+    /// of the integration.
+    #[error(
+        "the right-hand side returned {value} for component {component} at t = {t} from a \
+         finite state"
+    )]
+    NonFiniteRhs {
+        /// Time of the evaluation.
+        t: f64,
+        /// Index of the first non-finite component of the derivative.
+        component: usize,
+        /// The value it returned.
+        value: f64,
+    },
+}
+
+/// The first non-finite component of `v` and its value.
+pub(crate) fn first_non_finite(v: &[f64]) -> Option<(usize, f64)> {
+    v.iter().position(|x| !x.is_finite()).map(|i| (i, v[i]))
 }
 
 /// Companions riding along with a reference trajectory of dimension `n` in the first `n`
@@ -233,6 +254,13 @@ impl<S: DynamicalSystem> Dopri5<S> {
         };
         s.sys.rhs(s.t, &s.y, &mut s.k[0]);
         s.stats.rhs_calls += 1;
+        if let Some((component, value)) = first_non_finite(&s.k[0]) {
+            return Err(OdeError::NonFiniteRhs {
+                t: t0,
+                component,
+                value,
+            });
+        }
         s.h = match opts.h_init {
             Some(h) => h.min(opts.h_max),
             None => s.initial_step(),
@@ -342,7 +370,7 @@ impl<S: DynamicalSystem> Dopri5<S> {
             let err = self.error_norm();
             if !err.is_finite() {
                 if self.ynew.iter().any(|v| !v.is_finite()) && h < 1e-12 * self.t.abs().max(1.0) {
-                    return Err(OdeError::NonFinite { t: self.t });
+                    return Err(self.non_finite_cause());
                 }
                 // A non-finite trial is treated as a failed step: shrink hard and retry.
                 self.stats.rejected += 1;
@@ -373,6 +401,31 @@ impl<S: DynamicalSystem> Dopri5<S> {
             self.h = h / (fac11 / SAFETY).min(1.0 / FAC_MIN);
             self.last_rejected = true;
         }
+    }
+
+    /// Why a step failed with non-finite values at a vanishing step size: the derivative at
+    /// the current (finite) state or at a stage point next to it is non-finite — the
+    /// right-hand side's doing — or else the state itself ran off.
+    fn non_finite_cause(&self) -> OdeError {
+        if let Some((component, value)) = first_non_finite(&self.k[0]) {
+            return OdeError::NonFiniteRhs {
+                t: self.t,
+                component,
+                value,
+            };
+        }
+        // The stage points lie within h (< 1e-12 |t|) of the state: a non-finite stage
+        // derivative there is the right-hand side's too.
+        for k in &self.k[1..] {
+            if let Some((component, value)) = first_non_finite(k) {
+                return OdeError::NonFiniteRhs {
+                    t: self.t,
+                    component,
+                    value,
+                };
+            }
+        }
+        OdeError::NonFinite { t: self.t }
     }
 
     /// Integrates up to `t_end` (setting it as the stop time), returning a copy of the final
@@ -702,6 +755,38 @@ mod tests {
             Dopri5::new(Linear, 0.0, &[f64::NAN, 0.0, 0.0], SolverOptions::default()),
             Err(OdeError::NonFinite { .. })
         ));
+    }
+
+    /// `ẋ = √y, ẏ = −1` from `y = 1`: the square root's domain ends at `t = 1`; the error
+    /// names the right-hand side, the component and the time, at the start as on the way.
+    #[test]
+    fn a_right_hand_side_that_returns_nan_is_named() {
+        struct Root;
+        impl DynamicalSystem for Root {
+            fn dim(&self) -> usize {
+                2
+            }
+            fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+                dy[0] = y[1].sqrt();
+                dy[1] = -1.0;
+            }
+        }
+        let e = Dopri5::new(Root, 0.0, &[0.0, -1.0], SolverOptions::default())
+            .err()
+            .unwrap();
+        assert_eq!(
+            e.to_string(),
+            "the right-hand side returned NaN for component 0 at t = 0 from a finite state"
+        );
+        let mut s = Dopri5::new(Root, 0.0, &[0.0, 1.0], SolverOptions::default()).unwrap();
+        match s.integrate_to(10.0) {
+            Err(OdeError::NonFiniteRhs {
+                t,
+                component: 0,
+                value,
+            }) => assert!(value.is_nan() && (t - 1.0).abs() < 1e-6, "t = {t}"),
+            other => panic!("{other:?}"),
+        }
     }
 
     #[test]

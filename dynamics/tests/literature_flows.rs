@@ -98,7 +98,7 @@ fn sign_preset_interval_covers_the_published_exponents() {
             let t0 = 500.0 + 37.0 * k as f64;
             let x = orbit.integrate_to(t0).unwrap();
             let e = Lyapunov::new(f).start_time(t0).run(&x).unwrap();
-            let (lo, hi) = e.interval(0.95);
+            let (lo, hi) = e.interval95();
             covered += usize::from(lo <= f.published && f.published <= hi);
             chaotic += usize::from(e.verdict() == Verdict::Chaotic);
         }
@@ -160,20 +160,14 @@ fn a_decaying_trajectory_gets_its_exponents_to_1e_4() {
         assert!((l + 0.25).abs() <= 1e-4, "{e:?}");
     }
     assert_eq!(e.verdict(), Verdict::Regular);
-    // The same settings with the reference-only control (what `estimate` does for the
-    // oscillator, whose trajectories do not decay to rest) are off by ten times more
+    // The same settings with the reference-only control (`reference_control_only`, as the
+    // oscillator's studies integrate, whose trajectories do not decay to rest) are off by ten times more
     // (measured 5.6e-4 against 5.5e-5).
-    let b = Lyapunov::new(&damped).spectrum();
-    let old = dynamics::lyapunov::estimate(
-        &damped,
-        0.0,
-        damped.x0,
-        &b.settings(),
-        &b.solver_options(),
-        0.0,
-        |_| {},
-    )
-    .unwrap();
+    let old = Lyapunov::new(&damped)
+        .spectrum()
+        .reference_control_only()
+        .run(damped.x0)
+        .unwrap();
     assert!((old.lle() + 0.25).abs() > 3e-4, "{old:?}");
 }
 
@@ -212,13 +206,29 @@ fn a_diverging_trajectory_is_a_typed_error_with_the_estimate_so_far() {
         x0: &[1.0],
         published: 1.0,
     };
-    let err = Lyapunov::new(&growth)
-        .transient(0.0)
-        .average(100.0)
-        .blocks(20)
-        .no_early_stop()
+    let run = |bound: Option<f64>| {
+        let b = Lyapunov::new(&growth)
+            .transient(0.0)
+            .average(100.0)
+            .blocks(20)
+            .no_early_stop();
+        match bound {
+            Some(x) => b.escape_bound(x),
+            None => b,
+        }
         .run(growth.x0)
-        .unwrap_err();
+        .unwrap_err()
+    };
+    // By default the orbit counts as escaped once it is 10³ times beyond its start
+    // (t = ln 1000 = 6.9), with the blocks before.
+    let err = run(None);
+    let LyapunovError::Escaped { t, bound, .. } = &err else {
+        panic!("{err:?}");
+    };
+    assert!((t - 1000f64.ln()).abs() < 0.2 && *bound == 1e3, "{err}");
+    assert!((err.so_far().unwrap().lle() - 1.0).abs() < 1e-6, "{err}");
+    // Without the bound it runs until δ no longer resolves the linearised flow.
+    let err = run(Some(f64::INFINITY));
     let LyapunovError::Diverged { t, so_far } = &err else {
         panic!("{err:?}");
     };

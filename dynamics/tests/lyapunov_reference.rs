@@ -1,10 +1,23 @@
 //! Lyapunov estimators against systems with published exponents.
 
 use dynamics::lyapunov::{
-    estimate, estimate_exponents, ErrorControl, LyapunovError, LyapunovSettings, Method, Mode,
+    ErrorControl, Lyapunov, LyapunovError, LyapunovEstimate, LyapunovSettings, Method, Mode,
 };
 use dynamics::ode::SolverOptions;
+use dynamics::system::DynamicalSystem;
 use dynamics::systems::{Lorenz, Molaie};
+
+/// An estimate with whole settings, `TIGHT` tolerances and the studies' step-size control
+/// (reference trajectory only), as these checks were made.
+fn run<S: DynamicalSystem>(
+    sys: S,
+    x0: &[f64],
+    s: &LyapunovSettings,
+) -> Result<LyapunovEstimate, LyapunovError> {
+    Lyapunov::with_settings(sys, *s, TIGHT)
+        .reference_control_only()
+        .run(x0)
+}
 
 fn spectrum_settings(method: Method, t_average: f64) -> LyapunovSettings {
     LyapunovSettings {
@@ -35,8 +48,8 @@ fn molaie_perturbation_matches_tangent_and_classifies() {
         let sys = Molaie { a };
         let exact = spectrum_settings(Method::Tangent, 2000.0);
         let pert = spectrum_settings(Method::Perturbation { delta: 1e-4 }, 2000.0);
-        let e = estimate(sys, 0.0, &Molaie::X0, &exact, &TIGHT, 0.0, |_| {}).unwrap();
-        let p = estimate(sys, 0.0, &Molaie::X0, &pert, &TIGHT, 0.0, |_| {}).unwrap();
+        let e = run(sys, &Molaie::X0, &exact).unwrap();
+        let p = run(sys, &Molaie::X0, &pert).unwrap();
         assert!(
             (e.lle() - p.lle()).abs() <= 0.003,
             "a = {a}: tangent {} vs perturbation {}",
@@ -65,16 +78,7 @@ fn lorenz_matches_sprott() {
     // Sprott, Chaos and Time-Series Analysis (2003), Table A.1: 0.9056, 0, −14.5723.
     for method in [Method::Tangent, Method::Perturbation { delta: 1e-4 }] {
         let s = spectrum_settings(method, 2000.0);
-        let e = estimate(
-            Lorenz::default(),
-            0.0,
-            &[1.0, 1.0, 1.0],
-            &s,
-            &TIGHT,
-            0.0,
-            |_| {},
-        )
-        .unwrap();
+        let e = run(Lorenz::default(), &[1.0, 1.0, 1.0], &s).unwrap();
         let l = &e.exponents;
         assert!((l[0] - 0.9056).abs() <= 0.02 * 0.9056, "{method:?}: {l:?}");
         assert!(
@@ -93,9 +97,9 @@ fn largest_only_mode_equals_first_spectrum_column() {
     // an O(δ) nonlinear effect: 1e-6 is far below the 1e-3 scale of interest.
     let sys = Molaie { a: 3.40 };
     let mut s = spectrum_settings(Method::Perturbation { delta: 1e-6 }, 500.0);
-    let full = estimate(sys, 0.0, &Molaie::X0, &s, &TIGHT, 0.0, |_| {}).unwrap();
+    let full = run(sys, &Molaie::X0, &s).unwrap();
     s.mode = Mode::Largest;
-    let one = estimate(sys, 0.0, &Molaie::X0, &s, &TIGHT, 0.0, |_| {}).unwrap();
+    let one = run(sys, &Molaie::X0, &s).unwrap();
     assert_eq!(one.exponents.len(), 1);
     assert!(
         (one.lle() - full.lle()).abs() < 1e-6,
@@ -134,9 +138,9 @@ fn paper_estimator_matches_tangent_on_smooth_systems() {
     };
     let sys = Molaie { a: 3.40 };
     let s = paper(2000.0);
-    let p = estimate_exponents(sys, 0.0, &Molaie::X0, &s, &TIGHT).unwrap();
+    let p = run(sys, &Molaie::X0, &s).unwrap();
     let exact = spectrum_settings(Method::Tangent, 2000.0);
-    let e = estimate(sys, 0.0, &Molaie::X0, &exact, &TIGHT, 0.0, |_| {}).unwrap();
+    let e = run(sys, &Molaie::X0, &exact).unwrap();
     check("Molaie a = 3.40", &p, &e);
     assert!(p.chaotic() && p.lle() > 10.0 * p.uncertainty[0], "{p:?}");
     // The map's Jacobian determinant is the flow's over one step: the exponents sum to the
@@ -145,18 +149,9 @@ fn paper_estimator_matches_tangent_on_smooth_systems() {
     assert!((sum + 4.0).abs() < 1e-3, "sum {sum}");
 
     let l = paper(1000.0);
-    let p = estimate_exponents(Lorenz::default(), 0.0, &[1.0, 1.0, 1.0], &l, &TIGHT).unwrap();
+    let p = run(Lorenz::default(), &[1.0, 1.0, 1.0], &l).unwrap();
     let exact = spectrum_settings(Method::Tangent, 1000.0);
-    let e = estimate(
-        Lorenz::default(),
-        0.0,
-        &[1.0, 1.0, 1.0],
-        &exact,
-        &TIGHT,
-        0.0,
-        |_| {},
-    )
-    .unwrap();
+    let e = run(Lorenz::default(), &[1.0, 1.0, 1.0], &exact).unwrap();
     check("Lorenz", &p, &e);
     // Sprott (2003): 0.9056, 0, −14.5723.
     assert!((p.exponents[0] - 0.9056).abs() <= 0.02 * 0.9056, "{p:?}");
@@ -166,7 +161,7 @@ fn paper_estimator_matches_tangent_on_smooth_systems() {
 #[test]
 fn paper_estimator_rejects_a_state_of_the_wrong_length() {
     let s = LyapunovSettings::paper();
-    let e = estimate_exponents(Molaie { a: 3.4 }, 0.0, &[1.0, 2.0], &s, &TIGHT).unwrap_err();
+    let e = run(Molaie { a: 3.4 }, &[1.0, 2.0], &s).unwrap_err();
     assert!(
         matches!(
             e,
@@ -177,14 +172,10 @@ fn paper_estimator_rejects_a_state_of_the_wrong_length() {
         ),
         "{e:?}"
     );
-    let e = estimate(
+    let e = run(
         Molaie { a: 3.4 },
-        0.0,
         &[1.0],
         &spectrum_settings(Method::Tangent, 1.0),
-        &TIGHT,
-        0.0,
-        |_| {},
     )
     .unwrap_err();
     assert!(

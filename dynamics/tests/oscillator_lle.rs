@@ -63,7 +63,7 @@ fn largest_only_and_spectrum_agree_in_sign() {
     let mut full = one;
     full.lyapunov = Some(LyapunovSettings {
         mode: Mode::Spectrum,
-        ..LyapunovSettings::default()
+        ..LyapunovSettings::perturbation()
     });
     let res = parallel_map(&omegas, threads(), |&o| {
         let p = p1(o);

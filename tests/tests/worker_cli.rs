@@ -42,7 +42,7 @@ fn eval_prints_json_matching_the_library() {
     assert_eq!(v["lle"]["verdict"].as_str(), Some(lle.verdict().name()));
     assert_eq!(
         v["lle"]["interval95"][0].as_f64().map(f64::to_bits),
-        Some(lle.interval(0.95).0.to_bits())
+        Some(lle.interval95().0.to_bits())
     );
     assert_eq!(v["params"]["K1"].as_f64(), Some(0.5));
     assert!(v["stats"]["rhs_calls"].as_u64().unwrap() > 0);

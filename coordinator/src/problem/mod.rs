@@ -831,7 +831,7 @@ mod tests {
         assert_eq!(preset("P0").unwrap().eval.lyapunov, None);
         let p =
             from_toml("preset = \"P2\"\n[evaluation]\nlle_method = \"perturbation\"\n").unwrap();
-        assert_eq!(p.eval.lyapunov, Some(LyapunovSettings::default()));
+        assert_eq!(p.eval.lyapunov, Some(LyapunovSettings::perturbation()));
         let p =
             from_toml("preset = \"P2\"\n[evaluation]\ndelta = 2e-4\nmap_step = 0.0025\n").unwrap();
         let l = p.eval.lyapunov.unwrap();
@@ -845,7 +845,7 @@ mod tests {
         assert_eq!(l.t_average, LyapunovSettings::paper().t_average);
         // A custom problem defaults to the better-converged small-δ estimator.
         let c = from_toml("qoi = \"lle\"\n[vary]\nK2 = [0.0, 0.4]\n").unwrap();
-        assert_eq!(c.eval.lyapunov, Some(LyapunovSettings::default()));
+        assert_eq!(c.eval.lyapunov, Some(LyapunovSettings::perturbation()));
         let c = from_toml(
             "qoi = \"lle\"\n[vary]\nK2 = [0.0, 0.4]\n[evaluation]\nlle_method = \"paper\"\n",
         )
@@ -854,7 +854,7 @@ mod tests {
         // The estimator is part of the reference key.
         let a = preset("P2").unwrap();
         let mut b = a.clone();
-        b.eval.lyapunov = Some(LyapunovSettings::default());
+        b.eval.lyapunov = Some(LyapunovSettings::perturbation());
         assert_ne!(fnv1a(&a.reference_key(100)), fnv1a(&b.reference_key(100)));
         let mut c = a.clone();
         if let Some(l) = c.eval.lyapunov.as_mut() {

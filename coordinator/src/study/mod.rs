@@ -401,7 +401,7 @@ mod tests {
     #[test]
     fn journals_of_protocol_version_1_still_resume() {
         let mut p = crate::problem::preset("P2").unwrap();
-        p.eval.lyapunov = Some(dynamics::lyapunov::LyapunovSettings::default());
+        p.eval.lyapunov = Some(dynamics::lyapunov::LyapunovSettings::perturbation());
         let mut v = problem_to_json(&p);
         let l = v["eval"]["lyapunov"].as_object_mut().unwrap();
         assert!(l.remove("method").is_some());

@@ -3,8 +3,8 @@
 //! the result's interval and verdict.
 
 use super::{
-    estimate_exponents, estimate_flow, Augmented, EarlyStop, ErrorControl, FlowExtras,
-    LyapunovError, LyapunovEstimate, LyapunovSettings, Method, Mode, Precision,
+    estimate_exponents, estimate_flow, Augmented, EarlyStop, ErrorControl, EscapeBound, FlowExtras,
+    LyapunovError, LyapunovEstimate, LyapunovSettings, Method, Mode, Precision, ESCAPE_FACTOR,
 };
 use crate::ode::{Dopri5, SolverOptions};
 use crate::system::DynamicalSystem;
@@ -21,8 +21,9 @@ pub enum Preset {
     Sign,
     /// The exponent itself to 1 %: 500 units of transient, then blocks of 500 units until
     /// the 95 % interval's half-width is below 1 % of `|λ1|` (at least 10 blocks, at most
-    /// 500, i.e. 250 000 units), rtol 1e-9, atol 1e-11. Costs 10–400 × one sign-preset run
-    /// (BENCHMARKS.md: 0.3–6.5 s on five literature flows).
+    /// 500, i.e. 250 000 units), rtol 1e-9, atol 1e-11. Costs 11–700 × one sign-preset run
+    /// (BENCHMARKS.md: 0.3–14 s on fourteen literature flows); where the cap comes first
+    /// (3 of those flows) [`LyapunovEstimate::met_target`] says so.
     Value,
 }
 
@@ -34,7 +35,7 @@ impl Preset {
             method: Method::Perturbation { delta: 1e-6 },
             max_growth: 10.0,
             control: ErrorControl::Reference,
-            ..LyapunovSettings::default()
+            ..LyapunovSettings::perturbation()
         };
         match self {
             Preset::Sign => (
@@ -106,7 +107,7 @@ impl std::fmt::Display for Preset {
 /// }
 ///
 /// let e = Lyapunov::new(&Rossler).average(1000.0).run(&[1.0, 1.0, 1.0])?;
-/// let (lo, hi) = e.interval(0.95);
+/// let (lo, hi) = e.interval95();
 /// assert!(lo < 0.0714 && 0.0714 < hi, "{e:?}"); // Sprott (2003): 0.0714
 /// assert_eq!(e.verdict(), Verdict::Chaotic);
 /// # Ok::<(), LyapunovError>(())
@@ -114,9 +115,18 @@ impl std::fmt::Display for Preset {
 #[derive(Debug, Clone)]
 pub struct Lyapunov<S> {
     system: S,
-    preset: Preset,
+    base: Base,
     set: Explicit,
     t0: f64,
+}
+
+/// What the explicit settings apply over.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Base {
+    /// A preset's values.
+    Preset(Preset),
+    /// Whole settings and options given by the caller ([`Lyapunov::with_settings`]).
+    Settings(LyapunovSettings, SolverOptions),
 }
 
 /// What the caller set explicitly: applied over the preset's values when the estimate runs,
@@ -132,6 +142,8 @@ struct Explicit {
     solver: Option<SolverOptions>,
     rtol: Option<f64>,
     atol: Option<f64>,
+    escape: Option<f64>,
+    reference_control: bool,
 }
 
 impl<S: DynamicalSystem> Lyapunov<S> {
@@ -139,16 +151,49 @@ impl<S: DynamicalSystem> Lyapunov<S> {
     pub fn new(system: S) -> Self {
         Self {
             system,
-            preset: Preset::Sign,
+            base: Base::Preset(Preset::Sign),
             set: Explicit::default(),
             t0: 0.0,
         }
     }
 
-    /// The defaults of `preset`. Settings given explicitly (`transient`, `average`,
-    /// `blocks`, `rtol`, …) win over it whatever the order of the calls.
+    /// The estimator of `system` from whole settings instead of a preset's (for example
+    /// the oscillator studies' [`LyapunovSettings::paper`], or a spectrum with
+    /// [`ErrorControl::All`]); explicit calls still win over them. The builder's checks
+    /// (escape bound, time scale) and the frame control apply as with a preset.
+    pub fn with_settings(system: S, settings: LyapunovSettings, solver: SolverOptions) -> Self {
+        Self {
+            system,
+            base: Base::Settings(settings, solver),
+            set: Explicit::default(),
+            t0: 0.0,
+        }
+    }
+
+    /// The defaults of `preset` (replacing settings given to [`Lyapunov::with_settings`]).
+    /// Settings given explicitly (`transient`, `average`, `blocks`, `rtol`, …) win over it
+    /// whatever the order of the calls.
     pub fn preset(mut self, preset: Preset) -> Self {
-        self.preset = preset;
+        self.base = Base::Preset(preset);
+        self
+    }
+
+    /// The bound on `max |y_i|` past which the trajectory counts as escaped, from the start
+    /// on: the estimate ends with [`LyapunovError::Escaped`] and the estimate of the blocks
+    /// so far. Without it the bound is [`ESCAPE_FACTOR`] (10³) times the largest
+    /// `max |y_i|` of the start and the transient (at least 1), checked during the averaging;
+    /// `f64::INFINITY` turns the check off. The paper's map checks it at block ends.
+    pub fn escape_bound(mut self, bound: f64) -> Self {
+        self.set.escape = Some(bound);
+        self
+    }
+
+    /// Step-size control on the reference trajectory alone, as the oscillator studies
+    /// integrate (their shipped values were computed so), instead of the reference and the
+    /// companions' frame together (the default, which keeps decaying flows accurate:
+    /// `tests/literature_flows.rs`).
+    pub fn reference_control_only(mut self) -> Self {
+        self.set.reference_control = true;
         self
     }
 
@@ -228,7 +273,10 @@ impl<S: DynamicalSystem> Lyapunov<S> {
 
     /// The preset's values with the explicit settings applied over them, in one fixed order.
     fn resolve(&self) -> (LyapunovSettings, SolverOptions, Option<Precision>) {
-        let (mut s, mut o, mut p) = self.preset.parts();
+        let (mut s, mut o, mut p) = match self.base {
+            Base::Preset(preset) => preset.parts(),
+            Base::Settings(s, o) => (s, o, None),
+        };
         let e = &self.set;
         if let Some(v) = e.solver {
             o = v;
@@ -283,11 +331,35 @@ impl<S: DynamicalSystem> Lyapunov<S> {
     /// integrator options and the value preset's precision stop do not apply (fixed RK4
     /// steps, the sign early stop only).
     pub fn run(self, x0: &[f64]) -> Result<LyapunovEstimate, LyapunovError> {
-        let (settings, solver, _) = self.resolve();
+        let (settings, solver, precision) = self.resolve();
         if let Method::AxisJacobian { .. } = settings.method {
-            return estimate_exponents(&self.system, self.t0, x0, &settings, &solver);
+            let extras = FlowExtras {
+                precision: None,
+                ..self.extras(precision)?
+            };
+            return estimate_exponents(&self.system, self.t0, x0, &settings, &solver, extras);
         }
         self.run_observing(x0, 0.0, |_| {})
+    }
+
+    /// The checks and controls the builder adds to the estimators.
+    fn extras(&self, precision: Option<Precision>) -> Result<FlowExtras, LyapunovError> {
+        let escape = match self.set.escape {
+            Some(b) if !(b > 0.0) => {
+                return Err(LyapunovError::InvalidSetting {
+                    name: "escape_bound",
+                    reason: "must be > 0 (f64::INFINITY turns the check off)",
+                })
+            }
+            Some(b) => EscapeBound::Absolute(b),
+            None => EscapeBound::Relative(ESCAPE_FACTOR),
+        };
+        Ok(FlowExtras {
+            frame_control: !self.set.reference_control,
+            precision,
+            escape: Some(escape),
+            scale_check: true,
+        })
     }
 
     /// Runs the estimate from `x0` with a hook called after every accepted step of the
@@ -303,6 +375,7 @@ impl<S: DynamicalSystem> Lyapunov<S> {
         observe: impl FnMut(&Dopri5<Augmented<S>>),
     ) -> Result<LyapunovEstimate, LyapunovError> {
         let (settings, solver, precision) = self.resolve();
+        let extras = self.extras(precision)?;
         estimate_flow(
             self.system,
             self.t0,
@@ -311,10 +384,7 @@ impl<S: DynamicalSystem> Lyapunov<S> {
             &solver,
             until,
             observe,
-            FlowExtras {
-                frame_control: true,
-                precision,
-            },
+            extras,
         )
     }
 }
@@ -456,5 +526,208 @@ mod tests {
                 .unwrap_err();
             assert!(e.to_string().contains("initial state"), "{e}");
         }
+    }
+
+    /// Interval levels outside (0, 1) are typed errors; 0.95 is the 95 % interval.
+    #[test]
+    fn an_interval_level_outside_zero_one_is_an_error() {
+        let e = Lyapunov::new(Flow).average(400.0).run(&[1.0, 0.0]).unwrap();
+        for level in [1.5, 1.0, 0.0, -0.5, f64::NAN] {
+            let err = e.interval(level).unwrap_err();
+            assert!(
+                err.to_string()
+                    .contains("level: an interval's level must lie strictly between 0 and 1"),
+                "{level}: {err}"
+            );
+        }
+        assert_eq!(e.interval(0.95).unwrap(), e.interval95());
+        let (lo, hi) = e.interval(0.5).unwrap();
+        assert!(lo <= e.lle() && e.lle() <= hi && lo < hi);
+    }
+
+    /// Blocks shorter than the system's own time scale (`|y|/|f|` = 1 for the centre) are
+    /// refused on both estimators, naming the lengths; `average(1e-9)` no longer returns a
+    /// value with a tight interval.
+    #[test]
+    fn averaging_shorter_than_the_systems_time_scale_is_refused() {
+        let e = Lyapunov::new(Flow)
+            .average(1e-9)
+            .run(&[1.0, 0.0])
+            .unwrap_err();
+        assert!(
+            matches!(e, LyapunovError::TooShort { block, scale }
+            if block == 5e-10 && (scale - 1.0).abs() < 1e-12),
+            "{e}"
+        );
+        assert!(
+            e.to_string().starts_with(
+                "averaging blocks of 5e-10 time units are shorter than the system's own time \
+                 scale at the start of the averaging, |y|/|f(t, y)| = 1.0000e0"
+            ),
+            "{e}"
+        );
+        let paper = Lyapunov::new(Flow)
+            .method(Method::PAPER)
+            .average(0.01)
+            .blocks(2)
+            .run(&[1.0, 0.0])
+            .unwrap_err();
+        assert!(matches!(paper, LyapunovError::TooShort { .. }), "{paper}");
+        // Blocks of twice the time scale are accepted.
+        assert!(Lyapunov::new(Flow)
+            .average(4.0)
+            .blocks(2)
+            .run(&[1.0, 0.0])
+            .is_ok());
+    }
+
+    /// `ẋ = y, ẏ = −x + 0·√(x + ½)`: the right-hand side is NaN once `x < −½`, first at
+    /// `t = 2π/3` from `(1, 0)`. Both estimators name the right-hand side, the component
+    /// and the time, not "diverged".
+    #[test]
+    fn nan_from_the_right_hand_side_is_named() {
+        struct Root;
+        impl DynamicalSystem for Root {
+            fn dim(&self) -> usize {
+                2
+            }
+            fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+                dy[0] = y[1];
+                dy[1] = -y[0] + 0.0 * (y[0] + 0.5).sqrt();
+            }
+        }
+        let third = 2.0 * std::f64::consts::PI / 3.0;
+        for m in [Method::Perturbation { delta: 1e-6 }, Method::PAPER] {
+            let e = Lyapunov::new(Root).method(m).run(&[1.0, 0.0]).unwrap_err();
+            match &e {
+                LyapunovError::RhsNotFinite {
+                    t,
+                    component: 1,
+                    value,
+                    ..
+                } => assert!(value.is_nan() && (t - third).abs() < 0.01, "{m}: {e}"),
+                _ => panic!("{m}: {e}"),
+            }
+            assert!(
+                e.to_string()
+                    .starts_with("the right-hand side returned NaN for component 1 at t = 2.09"),
+                "{e}"
+            );
+        }
+    }
+
+    /// `ẋ = εx − y, ẏ = x + εy`: an orbit spiralling out as `e^{εt}` (λ1 = ε = 0.01). The
+    /// default bound (10³ × the transient's largest |y_i|, e² here) stops it at
+    /// `t = ln(10³ e²)/ε ≈ 891` with the estimate of the blocks before; an explicit bound
+    /// applies from the start, `∞` turns the check off.
+    #[test]
+    fn an_escaping_orbit_is_stopped_with_its_estimate_so_far() {
+        struct Spiral;
+        impl DynamicalSystem for Spiral {
+            fn dim(&self) -> usize {
+                2
+            }
+            fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+                dy[0] = 0.01 * y[0] - y[1];
+                dy[1] = y[0] + 0.01 * y[1];
+            }
+        }
+        let e = Lyapunov::new(Spiral).run(&[1.0, 0.0]).unwrap_err();
+        let LyapunovError::Escaped { t, norm, bound, .. } = &e else {
+            panic!("{e}")
+        };
+        assert!((t - 891.0).abs() < 2.0 && norm > bound, "{e}");
+        // The transient's largest max |y_i| is at most |y| = e² at its end (0.995 e² here).
+        assert!(
+            *bound <= 1e3 * 2.0f64.exp() && *bound > 0.99 * 1e3 * 2.0f64.exp(),
+            "{e}"
+        );
+        let so_far = e.so_far().expect("blocks were done");
+        assert_eq!(so_far.blocks.len(), 6, "{e}");
+        assert!((so_far.lle() - 0.01).abs() < 1e-4, "{e}");
+        assert!(
+            e.to_string().contains("estimate so far: λ1 = 0.0100"),
+            "{e}"
+        );
+
+        let e = Lyapunov::new(Spiral)
+            .escape_bound(5.0)
+            .run(&[1.0, 0.0])
+            .unwrap_err();
+        assert!(
+            matches!(e, LyapunovError::Escaped { t, bound: 5.0, ref so_far, .. }
+                if (t - 5.0f64.ln() / 0.01).abs() < 1.0 && so_far.is_none()),
+            "{e}"
+        );
+        let free = Lyapunov::new(Spiral)
+            .escape_bound(f64::INFINITY)
+            .average(500.0)
+            .run(&[1.0, 0.0])
+            .unwrap();
+        assert!((free.lle() - 0.01).abs() < 1e-4, "{free}");
+        for bad in [0.0, -1.0, f64::NAN] {
+            let e = Lyapunov::new(Spiral).escape_bound(bad).run(&[1.0, 0.0]);
+            assert!(
+                e.unwrap_err()
+                    .to_string()
+                    .contains("escape_bound: must be > 0"),
+                "{bad}"
+            );
+        }
+    }
+
+    /// A rotation that speeds up (`ω = 1 + t/50`) needs more steps in each block: with a
+    /// budget between the first block's steps and the second's, the estimate stops in the
+    /// second block, saying where, at what state and step size, with block 1's estimate.
+    #[test]
+    fn a_spent_step_budget_says_where_with_the_estimate_so_far() {
+        struct Chirp;
+        impl DynamicalSystem for Chirp {
+            fn dim(&self) -> usize {
+                2
+            }
+            fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
+                let w = 1.0 + t / 50.0;
+                dy[0] = -w * y[1];
+                dy[1] = w * y[0];
+            }
+        }
+        let runs = |budget: u64| {
+            Lyapunov::new(Chirp)
+                .transient(0.0)
+                .average(200.0)
+                .blocks(2)
+                .no_early_stop()
+                .solver(SolverOptions {
+                    max_steps: budget,
+                    ..Lyapunov::new(Chirp).solver_options()
+                })
+                .run(&[1.0, 0.0])
+        };
+        let whole = runs(1_000_000).unwrap();
+        let steps = whole.stats.accepted + whole.stats.rejected;
+        // Block 2 (ω from 3 to 5) takes about twice the steps of block 1 (ω from 1 to 3).
+        let e = runs(steps / 2).unwrap_err();
+        let LyapunovError::StepBudget {
+            t,
+            norm,
+            step,
+            so_far,
+            ..
+        } = &e
+        else {
+            panic!("{e}")
+        };
+        assert!(*t > 100.0 && *t < 200.0, "{e}");
+        assert!((norm - 1.0).abs() < 0.5 && *step > 0.0, "{e}");
+        assert_eq!(so_far.as_ref().map(|s| s.blocks.len()), Some(1), "{e}");
+        assert!(
+            e.to_string().starts_with(&format!(
+                "more than {} integrator steps in one stretch before t = ",
+                steps / 2
+            )),
+            "{e}"
+        );
+        assert!(e.to_string().contains("; estimate so far: λ1 = "), "{e}");
     }
 }

@@ -224,6 +224,10 @@ impl Stepper for OscillatorMap<'_> {
     fn steps(&self) -> u64 {
         self.steps
     }
+
+    fn state(&self) -> &[f64] {
+        &self.x
+    }
 }
 
 /// One chunk in the widest lanes the processor has (see the module).

@@ -22,7 +22,10 @@
 //! logarithms of a chunk of steps computed together). Both give the same bits
 //! (`tests::the_oscillator_lanes_are_the_generic_map_bit_for_bit`).
 
-use super::{orthonormalise, BlockAverages, LyapunovError, LyapunovEstimate, LyapunovSettings};
+use super::{
+    check_block_scale, max_abs, orthonormalise, BlockAverages, EscapeBound, FlowExtras,
+    LyapunovError, LyapunovEstimate, LyapunovSettings,
+};
 use crate::elementary;
 use crate::ode::Stats;
 use crate::system::DynamicalSystem;
@@ -33,6 +36,8 @@ pub(super) trait Stepper {
     fn run(&mut self, steps: u64, acc: Option<&mut [f64]>) -> Result<(), LyapunovError>;
     /// Steps taken.
     fn steps(&self) -> u64;
+    /// The main trajectory's current state.
+    fn state(&self) -> &[f64];
 }
 
 /// The state of the map estimator between steps for any system: the main trajectory, the
@@ -122,10 +127,7 @@ impl<'a, S: DynamicalSystem> AxisMap<'a, S> {
         self.rk4(t);
         let t_next = self.t0 + (self.steps + 1) as f64 * self.h;
         if !self.y.iter().all(|v| v.is_finite()) {
-            return Err(LyapunovError::Diverged {
-                t: t_next,
-                so_far: None,
-            });
+            return Err(self.non_finite_cause(t, t_next));
         }
         for j in 0..n {
             let plus = &self.y[(1 + 2 * j) * n..(2 + 2 * j) * n];
@@ -152,6 +154,49 @@ impl<'a, S: DynamicalSystem> AxisMap<'a, S> {
         }
         self.steps += 1;
         Ok(())
+    }
+
+    /// Why a step ended non-finite: a stage whose states were finite but whose derivative
+    /// is not (the right-hand side's doing, named with its time, component and state), or
+    /// else a trajectory that ran off ([`LyapunovError::Diverged`] at `t_next`). The stage
+    /// states are rebuilt from the step's start, which `x` still holds.
+    fn non_finite_cause(&self, t: f64, t_next: f64) -> LyapunovError {
+        let (n, d, h) = (self.n, self.delta, self.h);
+        let len = self.y.len();
+        let mut start = vec![0.0; len];
+        for (c, chunk) in start.chunks_exact_mut(n).enumerate() {
+            chunk.copy_from_slice(&self.x);
+            if c > 0 {
+                let j = (c - 1) / 2;
+                chunk[j] += if c % 2 == 1 { d } else { -d };
+            }
+        }
+        let stages: [(f64, f64, &[f64]); 4] = [
+            (t, 0.0, &self.k1),
+            (t + 0.5 * h, 0.5 * h, &self.k1),
+            (t + 0.5 * h, 0.5 * h, &self.k2),
+            (t + h, h, &self.k3),
+        ];
+        let outputs: [&[f64]; 4] = [&self.k1, &self.k2, &self.k3, &self.k4];
+        for ((ts, a, previous), k) in stages.into_iter().zip(outputs) {
+            let input_finite = (0..len).all(|i| (start[i] + a * previous[i]).is_finite());
+            if !input_finite {
+                break;
+            }
+            if let Some((i, value)) = crate::ode::first_non_finite(k) {
+                return LyapunovError::RhsNotFinite {
+                    t: ts,
+                    component: i % n,
+                    value,
+                    companion: i >= n,
+                    so_far: None,
+                };
+            }
+        }
+        LyapunovError::Diverged {
+            t: t_next,
+            so_far: None,
+        }
     }
 
     /// Classical RK4 on every state of `y` at once (`rhs_many` shares time-only terms).
@@ -190,6 +235,10 @@ impl<S: DynamicalSystem> Stepper for AxisMap<'_, S> {
     fn steps(&self) -> u64 {
         self.steps
     }
+
+    fn state(&self) -> &[f64] {
+        &self.x
+    }
 }
 
 /// `out = y + a k`.
@@ -218,7 +267,9 @@ pub(super) fn steps_of(duration: f64, h: f64, name: &'static str) -> Result<u64,
     Ok(steps as u64)
 }
 
-/// The paper's estimate from `x0` at `t0` with perturbation `delta` and map step `h`.
+/// The paper's estimate from `x0` at `t0` with perturbation `delta` and map step `h`;
+/// of `extras`, the escape bound (checked at the end of the transient and of every block)
+/// and the time-scale check apply.
 pub(super) fn estimate<S: DynamicalSystem>(
     sys: &S,
     t0: f64,
@@ -226,6 +277,7 @@ pub(super) fn estimate<S: DynamicalSystem>(
     s: &LyapunovSettings,
     delta: f64,
     h: f64,
+    extras: FlowExtras,
 ) -> Result<LyapunovEstimate, LyapunovError> {
     let n = sys.dim();
     let k = s.columns(n);
@@ -240,13 +292,23 @@ pub(super) fn estimate<S: DynamicalSystem>(
         transient_steps,
         block_steps,
         h,
+        t0,
+        escape: extras.escape,
+    };
+    let check = |t: f64, x: &[f64]| {
+        if extras.scale_check {
+            check_block_scale(sys, t, x, block_steps as f64 * h)
+        } else {
+            Ok(())
+        }
     };
     match sys.as_oscillator() {
         // The oscillator's lanes: the same bits, several times faster (module docs).
-        Some(o) if n == 3 && k <= 3 => plan.drive(&mut super::lanes::OscillatorMap::new(
-            o, t0, x0, k, delta, h,
-        )),
-        _ => plan.drive(&mut AxisMap::new(sys, t0, x0, k, delta, h)),
+        Some(o) if n == 3 && k <= 3 => plan.drive(
+            &mut super::lanes::OscillatorMap::new(o, t0, x0, k, delta, h),
+            check,
+        ),
+        _ => plan.drive(&mut AxisMap::new(sys, t0, x0, k, delta, h), check),
     }
 }
 
@@ -260,30 +322,63 @@ struct Plan {
     transient_steps: u64,
     block_steps: u64,
     h: f64,
+    t0: f64,
+    escape: Option<EscapeBound>,
 }
 
 impl Plan {
-    fn drive(&self, map: &mut impl Stepper) -> Result<LyapunovEstimate, LyapunovError> {
+    /// Drives `map`; `check(t, x)` runs once on the state after the transient.
+    fn drive(
+        &self,
+        map: &mut impl Stepper,
+        check: impl Fn(f64, &[f64]) -> Result<(), LyapunovError>,
+    ) -> Result<LyapunovEstimate, LyapunovError> {
+        let escape = self.escape.unwrap_or(EscapeBound::Absolute(f64::INFINITY));
+        let t_of = |map: &dyn Stepper| self.t0 + map.steps() as f64 * self.h;
+        let escaped = |map: &dyn Stepper, bound: f64| {
+            let norm = max_abs(map.state());
+            (norm > bound).then(|| LyapunovError::Escaped {
+                t: t_of(map),
+                norm,
+                bound,
+                so_far: None,
+            })
+        };
+        let peak = max_abs(map.state());
         map.run(self.transient_steps, None)?;
+        if let Some(e) = escaped(map, escape.during_transient()) {
+            return Err(e);
+        }
+        check(t_of(map), map.state())?;
+        let bound = escape.during_averaging(peak.max(max_abs(map.state())));
         let block_time = self.block_steps as f64 * self.h;
         let mut averages = BlockAverages::new(self.k, self.blocks, block_time);
         let mut averaged_steps = 0;
         let mut acc = vec![0.0; self.k];
-        while averages.used() < self.blocks {
-            acc.fill(0.0);
-            map.run(self.block_steps, Some(&mut acc))?;
-            averaged_steps += self.block_steps;
-            if averages.push(&acc, self.early_stop) {
-                break;
-            }
-        }
-        let stats = Stats {
+        let stats = |map: &dyn Stepper| Stats {
             accepted: map.steps(),
             rejected: 0,
             // One right-hand side per state and stage.
             rhs_calls: map.steps() * 4 * (2 * self.n as u64 + 1),
         };
-        Ok(averages.finish(stats, averaged_steps))
+        while averages.used() < self.blocks {
+            acc.fill(0.0);
+            let block = map
+                .run(self.block_steps, Some(&mut acc))
+                .and_then(|()| escaped(map, bound).map_or(Ok(()), Err));
+            if let Err(e) = block {
+                return Err(if averages.used() > 0 {
+                    e.with_so_far(|| averages.snapshot(stats(map), averaged_steps))
+                } else {
+                    e
+                });
+            }
+            averaged_steps += self.block_steps;
+            if averages.push(&acc, self.early_stop) {
+                break;
+            }
+        }
+        Ok(averages.finish(stats(map), averaged_steps))
     }
 }
 
@@ -318,10 +413,19 @@ mod tests {
             t_average: 10.0,
             blocks: 5,
             early_stop: None,
-            ..Default::default()
+            ..LyapunovSettings::perturbation()
         };
         let h = 0.01;
-        let e = estimate(&Linear, 0.0, &[1.0, 1.0], &s, 1e-4, h).unwrap();
+        let e = estimate(
+            &Linear,
+            0.0,
+            &[1.0, 1.0],
+            &s,
+            1e-4,
+            h,
+            FlowExtras::default(),
+        )
+        .unwrap();
         // The central difference of a linear map is exact up to rounding: ε |x| / δ per step,
         // with |x| ≤ e^{0.3 · 11} ≈ 27 here, i.e. ≲ 3e-11.
         assert!((e.exponents[0] - rk4_rate(0.3, h)).abs() < 1e-9, "{e:?}");
@@ -404,8 +508,17 @@ mod tests {
                     },
                     ..LyapunovSettings::paper()
                 };
-                let lanes = estimate(o, t0, &x0, &s, 1e-4, 0.005).unwrap();
-                let generic = estimate(&Generic(*o), t0, &x0, &s, 1e-4, 0.005).unwrap();
+                let lanes = estimate(o, t0, &x0, &s, 1e-4, 0.005, FlowExtras::default()).unwrap();
+                let generic = estimate(
+                    &Generic(*o),
+                    t0,
+                    &x0,
+                    &s,
+                    1e-4,
+                    0.005,
+                    FlowExtras::default(),
+                )
+                .unwrap();
                 let bits = |e: &LyapunovEstimate| {
                     (
                         e.exponents
@@ -435,8 +548,17 @@ mod tests {
             ..LyapunovSettings::paper()
         };
         let x0 = [1e110, 0.0, 0.0];
-        let a = estimate(&o, 0.0, &x0, &s, 1e-4, 0.005).unwrap_err();
-        let b = estimate(&Generic(o), 0.0, &x0, &s, 1e-4, 0.005).unwrap_err();
+        let a = estimate(&o, 0.0, &x0, &s, 1e-4, 0.005, FlowExtras::default()).unwrap_err();
+        let b = estimate(
+            &Generic(o),
+            0.0,
+            &x0,
+            &s,
+            1e-4,
+            0.005,
+            FlowExtras::default(),
+        )
+        .unwrap_err();
         assert_eq!(a.to_string(), b.to_string());
         assert!(a.to_string().contains("diverged at t = 0.005"), "{a}");
     }

@@ -31,7 +31,8 @@ pub enum Method {
     AxisJacobian {
         /// Perturbation of every state component.
         delta: f64,
-        /// Fixed step `h` of the one-step map (s).
+        /// Fixed step `h` of the one-step map (in the system's time unit; seconds for the
+        /// oscillator).
         step: f64,
     },
 }
@@ -52,7 +53,7 @@ impl std::fmt::Display for Method {
 /// The paper's perturbation of every state component, `Δ = 1e-4 [1, 1, 1]ᵀ`.
 pub const PAPER_DELTA: f64 = 1e-4;
 
-/// Step of the paper estimator's one-step map (s); the paper names none.
+/// Step of the paper estimator's one-step map for the oscillator (s); the paper names none.
 pub const PAPER_MAP_STEP: f64 = 0.005;
 
 impl Method {
@@ -165,11 +166,14 @@ pub enum ErrorControl {
     All,
 }
 
-impl Default for LyapunovSettings {
-    /// Defaults chosen from the convergence study in `BENCHMARKS.md` (issue 3): on 41 P1
-    /// points they give the sign of a 4000 s, rtol 1e-10 reference wherever that reference is
-    /// more than two standard errors from zero, at about 35 ms per point.
-    fn default() -> Self {
+impl LyapunovSettings {
+    /// The oscillator studies' perturbation estimator (`--lle-method perturbation`), chosen
+    /// from the convergence study in `BENCHMARKS.md` (issue 3): on 41 P1 points it gives the
+    /// sign of a 4000 s, rtol 1e-10 reference wherever that reference is more than two
+    /// standard errors from zero, at about 35 ms per point. There is deliberately no
+    /// `Default`: for any other system start from a [`super::Preset`] through
+    /// [`super::Lyapunov`], whose settings are the library's one set of defaults.
+    pub fn perturbation() -> Self {
         Self {
             mode: Mode::Largest,
             method: Method::Perturbation { delta: 1e-6 },
@@ -184,6 +188,18 @@ impl Default for LyapunovSettings {
             control: ErrorControl::Reference,
         }
     }
+}
+
+/// `; estimate so far: …` for the errors that carry the blocks completed before them.
+fn so_far_text(so_far: &Option<Box<LyapunovEstimate>>) -> String {
+    so_far.as_ref().map_or(String::new(), |e| {
+        format!(
+            "; estimate so far: λ1 = {:.6} ± {:.6} (standard error) over {} time units",
+            e.lle(),
+            e.uncertainty[0],
+            e.t_averaged
+        )
+    })
 }
 
 /// Why an estimate could not be made.
@@ -223,14 +239,82 @@ pub enum LyapunovError {
         got: usize,
     },
     /// The trajectory (or its linearisation) left the finite numbers.
-    #[error("trajectory diverged at t = {t}{}", so_far.as_ref().map_or(String::new(), |e| format!(
-        "; estimate so far: λ1 = {:.6} ± {:.6} (standard error) over {} s", e.lle(), e.uncertainty[0], e.t_averaged)))]
+    #[error("trajectory diverged at t = {t}{}", so_far_text(so_far))]
     Diverged {
         /// Time it was noticed: the first non-finite state, or the first state so large
         /// that perturbations of size δ no longer resolve the linearised flow.
         t: f64,
         /// The estimate from the blocks completed before, if any.
         so_far: Option<Box<LyapunovEstimate>>,
+    },
+    /// The system's right-hand side returned a NaN or an infinity at a finite state (of the
+    /// trajectory itself, or of one of its perturbed copies).
+    #[error(
+        "the right-hand side returned {value} for component {component} at t = {t} (at {}){}",
+        if *companion { "a perturbed copy of the state" } else { "the trajectory's state" },
+        so_far_text(so_far)
+    )]
+    RhsNotFinite {
+        /// Time of the evaluation.
+        t: f64,
+        /// Component of the derivative (index into the system's state).
+        component: usize,
+        /// The value returned.
+        value: f64,
+        /// `true` if the state was a perturbed copy rather than the trajectory.
+        companion: bool,
+        /// The estimate from the blocks completed before, if any.
+        so_far: Option<Box<LyapunovEstimate>>,
+    },
+    /// The trajectory escaped: its largest component passed the escape bound
+    /// ([`super::Lyapunov::escape_bound`]).
+    #[error(
+        "the trajectory escaped: max |y_i| = {norm:.4e} passed the escape bound {bound:.4e} at \
+         t = {t}{}",
+        so_far_text(so_far)
+    )]
+    Escaped {
+        /// Time it was noticed.
+        t: f64,
+        /// `max |y_i|` then.
+        norm: f64,
+        /// The bound.
+        bound: f64,
+        /// The estimate from the blocks completed before, if any.
+        so_far: Option<Box<LyapunovEstimate>>,
+    },
+    /// A stretch (the transient, or one block) used up the integrator's step budget
+    /// ([`crate::ode::SolverOptions::max_steps`]).
+    #[error(
+        "more than {steps} integrator steps in one stretch before t = {t}, at max |y_i| = \
+         {norm:.4e} with a last step of {step:.3e} (a step size that small on a state that \
+         large suggests an orbit escaping or a stiff system){}",
+        so_far_text(so_far)
+    )]
+    StepBudget {
+        /// Time reached.
+        t: f64,
+        /// The budget of the stretch.
+        steps: u64,
+        /// `max |y_i|` of the trajectory then.
+        norm: f64,
+        /// The last accepted step size.
+        step: f64,
+        /// The estimate from the blocks completed before, if any.
+        so_far: Option<Box<LyapunovEstimate>>,
+    },
+    /// The averaging blocks are shorter than the system's own time scale, so that their
+    /// spread cannot measure the uncertainty.
+    #[error(
+        "averaging blocks of {block:e} time units are shorter than the system's own time \
+         scale at the start of the averaging, |y|/|f(t, y)| = {scale:.4e}: lengthen the \
+         averaging time (`average`) or use fewer blocks"
+    )]
+    TooShort {
+        /// Length of one block.
+        block: f64,
+        /// `|y| / |f(t, y)|` at the start of the averaging.
+        scale: f64,
     },
     /// Integration failed.
     #[error("integration failed: {0}")]
@@ -256,7 +340,7 @@ impl LyapunovSettings {
                 min_blocks: 5,
                 confidence: 5.0,
             }),
-            ..Self::default()
+            ..Self::perturbation()
         }
     }
 
@@ -264,10 +348,10 @@ impl LyapunovSettings {
     pub fn for_method(name: &str) -> Option<Self> {
         match name {
             "paper" => Some(Self::paper()),
-            "perturbation" => Some(Self::default()),
+            "perturbation" => Some(Self::perturbation()),
             "tangent" => Some(Self {
                 method: Method::Tangent,
-                ..Self::default()
+                ..Self::perturbation()
             }),
             _ => None,
         }
@@ -301,7 +385,7 @@ impl LyapunovSettings {
                 return bad("delta", "must lie in (0, 1)");
             }
             Method::AxisJacobian { step, .. } if !(step > 0.0 && step <= 1.0) => {
-                return bad("map_step", "must lie in (0, 1] s");
+                return bad("map_step", "must lie in (0, 1] time units");
             }
             _ => {}
         }
@@ -344,5 +428,35 @@ impl LyapunovSettings {
             Mode::Largest => 1,
             Mode::Spectrum => n,
         }
+    }
+}
+
+impl LyapunovError {
+    /// The estimate from the blocks completed before the error, if it carries one.
+    pub fn so_far(&self) -> Option<&LyapunovEstimate> {
+        match self {
+            LyapunovError::Diverged { so_far, .. }
+            | LyapunovError::RhsNotFinite { so_far, .. }
+            | LyapunovError::Escaped { so_far, .. }
+            | LyapunovError::StepBudget { so_far, .. } => so_far.as_deref(),
+            _ => None,
+        }
+    }
+
+    /// `self` with `snapshot()` as the estimate so far, for the errors that carry one
+    /// (called only when some blocks are done).
+    pub(super) fn with_so_far(mut self, snapshot: impl FnOnce() -> LyapunovEstimate) -> Self {
+        match &mut self {
+            LyapunovError::Diverged { so_far, .. }
+            | LyapunovError::RhsNotFinite { so_far, .. }
+            | LyapunovError::Escaped { so_far, .. }
+            | LyapunovError::StepBudget { so_far, .. }
+                if so_far.is_none() =>
+            {
+                *so_far = Some(Box::new(snapshot()));
+            }
+            _ => {}
+        }
+        self
     }
 }

@@ -41,9 +41,16 @@ impl LyapunovEstimate {
     }
 
     /// The Student-t batch-means interval of `λ1` at two-sided `level` (e.g. 0.95): the mean
-    /// of the block estimates ± `t_{(1+level)/2, b−1}` standard errors, `b` blocks.
-    pub fn interval(&self, level: f64) -> (f64, f64) {
+    /// of the block estimates ± `t_{(1+level)/2, b−1}` standard errors, `b` blocks. A level
+    /// outside the open interval (0, 1) is an error.
+    pub fn interval(&self, level: f64) -> Result<(f64, f64), super::LyapunovError> {
         interval(self.lle(), self.uncertainty[0], self.blocks.len(), level)
+    }
+
+    /// The 95 % interval ([`LyapunovEstimate::interval`] at 0.95), the stated uncertainty
+    /// of the presets.
+    pub fn interval95(&self) -> (f64, f64) {
+        interval95(self.lle(), self.uncertainty[0], self.blocks.len())
     }
 
     /// `Some(true)` if the run met its precision target, `Some(false)` if it stopped at its
@@ -93,13 +100,29 @@ impl Verdict {
 }
 
 /// The Student-t interval `λ ± t_{(1+level)/2, b−1} se` of a mean over `blocks` blocks
-/// (infinite with fewer than 2).
-pub fn interval(lle: f64, se: f64, blocks: usize, level: f64) -> (f64, f64) {
+/// (infinite with fewer than 2), for a two-sided `level` in the open interval (0, 1).
+pub fn interval(
+    lle: f64,
+    se: f64,
+    blocks: usize,
+    level: f64,
+) -> Result<(f64, f64), super::LyapunovError> {
+    if !(level > 0.0 && level < 1.0) {
+        return Err(super::LyapunovError::InvalidSetting {
+            name: "level",
+            reason: "an interval's level must lie strictly between 0 and 1 (e.g. 0.95)",
+        });
+    }
     if blocks < 2 {
-        return (f64::NEG_INFINITY, f64::INFINITY);
+        return Ok((f64::NEG_INFINITY, f64::INFINITY));
     }
     let half = crate::stats::student_t_quantile(0.5 * (1.0 + level), (blocks - 1) as f64) * se;
-    (lle - half, lle + half)
+    Ok((lle - half, lle + half))
+}
+
+/// [`interval`] at 0.95.
+fn interval95(lle: f64, se: f64, blocks: usize) -> (f64, f64) {
+    interval(lle, se, blocks, 0.95).unwrap_or((f64::NEG_INFINITY, f64::INFINITY))
 }
 
 /// The verdict on `λ1` estimated over `blocks` blocks of total length `t_averaged`, with
@@ -108,7 +131,7 @@ pub fn interval(lle: f64, se: f64, blocks: usize, level: f64) -> (f64, f64) {
 /// [`Verdict::Undecided`]. A limit cycle is never chaotic by it; the paper's rule
 /// (`λ1 ≥ 0`) is [`LyapunovEstimate::chaotic`].
 pub fn verdict(lle: f64, se: f64, blocks: usize, t_averaged: f64) -> Verdict {
-    let (lo, hi) = interval(lle, se, blocks, 0.95);
+    let (lo, hi) = interval95(lle, se, blocks);
     let margin = crate::elementary::ln(NEUTRAL_GROWTH) / t_averaged;
     if lo > margin {
         Verdict::Chaotic
@@ -203,7 +226,7 @@ impl std::fmt::Display for LyapunovEstimate {
     /// `λ1 = 0.0714 ± 0.0012 (95 % [0.0690, 0.0738]) over 1000 in 10 blocks: chaotic`, with
     /// the other exponents of a spectrum and a missed precision target named.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let (lo, hi) = self.interval(0.95);
+        let (lo, hi) = self.interval95();
         write!(
             f,
             "λ1 = {:.6} ± {:.6} (95 % [{lo:.6}, {hi:.6}]) over {} in {} blocks: {}",

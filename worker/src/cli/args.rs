@@ -157,7 +157,7 @@ pub struct LyapunovArgs {
     pub(super) blocks: Option<usize>,
     /// Re-orthonormalise once a perturbation has grown or shrunk by this factor (1: after
     /// every step; the flow estimators only, the paper's does it every step).
-    #[arg(long, allow_negative_numbers = true, default_value_t = LyapunovSettings::default().max_growth)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = LyapunovSettings::perturbation().max_growth)]
     pub(super) max_growth: f64,
     /// Always average the whole --t-average (no early stop once the sign is clear).
     #[arg(long, conflicts_with_all = ["min_blocks", "confidence"])]
@@ -252,15 +252,17 @@ pub enum ControlArg {
 }
 
 pub(super) fn default_early_stop() -> EarlyStop {
-    LyapunovSettings::default().early_stop.unwrap_or(EarlyStop {
-        min_blocks: 4,
-        confidence: 4.0,
-    })
+    LyapunovSettings::perturbation()
+        .early_stop
+        .unwrap_or(EarlyStop {
+            min_blocks: 4,
+            confidence: 4.0,
+        })
 }
 
 impl LyapunovArgs {
     /// The Lyapunov settings, or `None` with `--no-lle`: the chosen method's defaults
-    /// ([`LyapunovSettings::paper`] or [`LyapunovSettings::default`]) with the options given.
+    /// ([`LyapunovSettings::paper`] or [`LyapunovSettings::perturbation`]) with the options given.
     pub fn settings(&self) -> Result<Option<LyapunovSettings>, CliError> {
         if self.no_lle {
             if self.estimator.any() {
@@ -270,7 +272,7 @@ impl LyapunovArgs {
             }
             return Ok(None);
         }
-        let base = self.estimator.apply_to(LyapunovSettings::default())?;
+        let base = self.estimator.apply_to(LyapunovSettings::perturbation())?;
         let method = base.method;
         if method == Method::Tangent {
             return Err(usage(anyhow::anyhow!(

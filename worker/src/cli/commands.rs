@@ -71,7 +71,7 @@ pub(super) fn eval(a: EvalArgs) -> Result<(), CliError> {
             "uncertainty": l.uncertainty[0],
             "chaotic": l.chaotic(),
             "verdict": l.verdict().name(),
-            "interval95": <[f64; 2]>::from(l.interval(0.95)),
+            "interval95": <[f64; 2]>::from(l.interval95()),
             "t_averaged": l.t_averaged,
             "blocks": l.blocks,
         });
