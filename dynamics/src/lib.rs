@@ -4,7 +4,31 @@
 //! with its sticking time. The only dependency is `thiserror`; the worker process, the bus
 //! and the coordinator live in other crates.
 //!
-//! Studying your own system: implement [`DynamicalSystem`] and run [`Lyapunov`]:
+//! Studying your own system: implement [`DynamicalSystem`] and run [`Lyapunov`] (the
+//! README's example, kept equal to it by `tests/readme_example.rs`):
+//!
+//! ```
+//! use dynamics::prelude::*;
+//!
+//! struct Rossler;
+//! impl DynamicalSystem for Rossler {
+//!     fn dim(&self) -> usize {
+//!         3
+//!     }
+//!     fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+//!         dy[0] = -y[1] - y[2];
+//!         dy[1] = y[0] + 0.2 * y[1];
+//!         dy[2] = 0.2 + y[2] * (y[0] - 5.7);
+//!     }
+//! }
+//!
+//! let e = Lyapunov::new(&Rossler).run(&[1.0, 1.0, 1.0])?;
+//! println!("{e}"); // λ1 = 0.074 ± 0.008 (95 % [0.056, 0.092]) over 1000 in 10 blocks: chaotic
+//! assert_eq!(e.verdict(), Verdict::Chaotic);
+//! # Ok::<(), LyapunovError>(())
+//! ```
+//!
+//! A decaying flow, whose exponents are known:
 //!
 //! ```
 //! use dynamics::prelude::*;
@@ -56,8 +80,9 @@
 //! ```
 //!
 //! [`Preset::Sign`] is fast and gives the sign with an honest interval; [`Preset::Value`]
-//! gives the exponent itself to 1 % at 10–400 × the cost (0.3–6.5 s on the flows of
-//! `BENCHMARKS.md`). `examples/user_flow.rs` studies a
+//! gives the exponent itself to 1 % at 11–700 × the cost (0.3–14 s on the fourteen flows of
+//! `BENCHMARKS.md`, and [`LyapunovEstimate::met_target`] says where it stopped at its cap
+//! first). `examples/user_flow.rs` studies a
 //! chaotic flow defined outside the crate.
 
 pub mod elementary;

@@ -104,7 +104,20 @@ impl Method {
     }
 }
 
-/// Settings of one estimate.
+/// Settings of one estimate: the oscillator studies' ([`LyapunovSettings::perturbation`],
+/// [`LyapunovSettings::paper`]) or a preset's ([`super::Lyapunov::settings`]). There is no
+/// `Default`, so that the presets' are the library's one set of defaults:
+///
+/// ```compile_fail
+/// let s = dynamics::lyapunov::LyapunovSettings::default();
+/// ```
+///
+/// and the estimate functions behind the builder are not public (the builder, with
+/// [`super::Lyapunov::with_settings`] for whole settings, is the one entry):
+///
+/// ```compile_fail
+/// use dynamics::lyapunov::estimate;
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LyapunovSettings {
     /// Exponents wanted.
