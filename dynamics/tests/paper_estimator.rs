@@ -108,3 +108,77 @@ fn an_unstable_map_is_an_error_not_chaos() {
     let l = evaluate(&p, &fine).unwrap().lyapunov.unwrap();
     assert!(l.lle().abs() < 0.1, "{l:?}");
 }
+
+/// Points side by side (`evaluate_many`) give each point's one-at-a-time result bit for
+/// bit, whatever its neighbour and wherever it starts in its neighbour's run; a point that
+/// stops early makes room for the next one while the other still runs.
+#[test]
+fn points_side_by_side_equal_points_one_at_a_time() {
+    // Ω across P1's range: these stop after 5, 20, 5, 20, 14, 20 and 20 blocks, so the
+    // pairs fall out of step.
+    let omegas = [0.9, 0.20, 0.47, 0.45, 1.3, 0.30, 0.42];
+    let s = EvalSettings::paper();
+    let one: Vec<_> = omegas
+        .iter()
+        .map(|&w| evaluate(&p1_point(w), &s).unwrap())
+        .collect();
+    let mut queue = omegas.iter().enumerate();
+    let mut log = Vec::new();
+    let mut many: Vec<Option<dynamics::eval::Evaluation>> = vec![None; omegas.len()];
+    {
+        let log = std::cell::RefCell::new(&mut log);
+        dynamics::eval::evaluate_many(
+            &mut || {
+                let next = queue.next().map(|(i, &w)| (i, p1_point(w)));
+                if let Some((i, _)) = next {
+                    log.borrow_mut().push(format!("take {i}"));
+                }
+                next
+            },
+            &s,
+            &mut |i, r| {
+                log.borrow_mut().push(format!("done {i}"));
+                many[i] = Some(r.unwrap());
+            },
+        );
+    }
+    let bits = |e: &dynamics::eval::Evaluation| {
+        let l = e.lyapunov.as_ref().unwrap();
+        (
+            e.sticking_time.to_bits(),
+            l.exponents.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            l.uncertainty
+                .iter()
+                .map(|v| v.to_bits())
+                .collect::<Vec<_>>(),
+            l.blocks.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            l.t_averaged.to_bits(),
+            e.stats,
+            l.stats,
+            l.averaged_steps,
+        )
+    };
+    let blocks: Vec<usize> = one
+        .iter()
+        .map(|e| e.lyapunov.as_ref().unwrap().blocks.len())
+        .collect();
+    assert!(
+        blocks.iter().min() < blocks.iter().max(),
+        "the points must stop after different numbers of blocks: {blocks:?}"
+    );
+    for (i, (a, b)) in one.iter().zip(&many).enumerate() {
+        let b = b
+            .as_ref()
+            .unwrap_or_else(|| panic!("point {i} has no result: {log:?}"));
+        assert_eq!(bits(a), bits(b), "point {i} (Ω = {})", omegas[i]);
+    }
+    // Two points start together; the third is taken as soon as one of them is done, before
+    // the other is.
+    assert_eq!(&log[..2], ["take 0", "take 1"], "{log:?}");
+    let first_done = log.iter().position(|e| e.starts_with("done")).unwrap();
+    assert_eq!(log[first_done + 1], "take 2", "{log:?}");
+    assert_eq!(
+        log.iter().filter(|e| e.starts_with("done")).count(),
+        omegas.len()
+    );
+}

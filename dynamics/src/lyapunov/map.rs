@@ -382,6 +382,130 @@ impl Plan {
     }
 }
 
+/// One point of a batch: its slot and where its plan stands.
+struct Running {
+    id: usize,
+    slot: super::lanes::Slot,
+    /// Steps left in the current stretch (the transient, then each block).
+    left: u64,
+    /// In the averaging (else in the transient).
+    averaging: bool,
+    acc: Vec<f64>,
+    averages: BlockAverages,
+    averaged_steps: u64,
+}
+
+/// The paper's estimate for many oscillator points of the same settings, two at a time side
+/// by side in the lanes: `next()` gives the points (an id and the oscillator) as slots free
+/// up, `done(id, result)` receives each result as soon as its point is finished (early
+/// stopped, all blocks averaged, or failed), and its slot takes the next point. Every
+/// result is bit for bit the one-point estimate's ([`estimate`] with no extras): a point's
+/// arithmetic does not depend on its neighbour (tests).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn estimate_oscillators(
+    next: &mut dyn FnMut() -> Option<(usize, crate::model::Oscillator)>,
+    t0: f64,
+    x0: &[f64],
+    s: &LyapunovSettings,
+    delta: f64,
+    h: f64,
+    done: &mut dyn FnMut(usize, Result<LyapunovEstimate, LyapunovError>),
+) -> Result<(), LyapunovError> {
+    use super::lanes::{run_pair, take_failure, Slot, CHUNK};
+    s.validate()?;
+    super::check_start(3, t0, x0)?;
+    let k = s.columns(3);
+    let transient_steps = steps_of(s.t_transient, h, "t_transient")?;
+    let block_steps = steps_of(s.t_average / s.blocks as f64, h, "t_average / blocks")?;
+    let block_time = block_steps as f64 * h;
+    let stats = |slot: &Slot| Stats {
+        accepted: slot.steps(),
+        rejected: 0,
+        rhs_calls: slot.steps() * 4 * 7,
+    };
+    let start = |id: usize, o| {
+        let mut r = Running {
+            id,
+            slot: Slot::new(o, t0, x0, k, delta, h),
+            left: transient_steps,
+            averaging: false,
+            acc: vec![0.0; k],
+            averages: BlockAverages::new(k, s.blocks, block_time),
+            averaged_steps: 0,
+        };
+        if r.left == 0 {
+            r.averaging = true;
+            r.left = block_steps;
+        }
+        r
+    };
+    let mut slots: [Option<Running>; 2] = [None, None];
+    loop {
+        for slot in slots.iter_mut().filter(|r| r.is_none()) {
+            *slot = next().map(|(id, o)| start(id, o));
+        }
+        let m = slots
+            .iter()
+            .flatten()
+            .map(|r| r.left)
+            .min()
+            .map(|l| l.min(CHUNK as u64) as usize);
+        let Some(m) = m else {
+            return Ok(());
+        };
+        {
+            let [a, b] = &mut slots;
+            let mut active = a.iter_mut().chain(b.iter_mut());
+            let first = active.next().expect("a point is running");
+            let second = active.next();
+            fn acc_of(r: &mut Running) -> (&mut Slot, Option<&mut [f64]>) {
+                let acc = if r.averaging {
+                    Some(&mut r.acc[..])
+                } else {
+                    None
+                };
+                (&mut r.slot, acc)
+            }
+            let (sa, acc_a) = acc_of(first);
+            run_pair(sa, acc_a, second.map(acc_of), m);
+        }
+        for slot in slots.iter_mut() {
+            let Some(r) = slot else { continue };
+            r.left -= m as u64;
+            let failure = take_failure(&mut r.slot);
+            let finished = match failure {
+                Some(e) => Some(Err(if r.averages.used() > 0 {
+                    e.with_so_far(|| r.averages.snapshot(stats(&r.slot), r.averaged_steps))
+                } else {
+                    e
+                })),
+                None if r.left > 0 => None,
+                None if !r.averaging => {
+                    r.averaging = true;
+                    r.left = block_steps;
+                    None
+                }
+                None => {
+                    r.averaged_steps += block_steps;
+                    let stop = r.averages.push(&r.acc, s.early_stop);
+                    r.acc.iter_mut().for_each(|a| *a = 0.0);
+                    if stop || r.averages.used() >= s.blocks {
+                        Some(Ok(()))
+                    } else {
+                        r.left = block_steps;
+                        None
+                    }
+                }
+            };
+            if let Some(outcome) = finished {
+                let r = slot.take().expect("running");
+                let result = outcome.map(|()| r.averages.finish(stats(&r.slot), r.averaged_steps));
+                done(r.id, result);
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
