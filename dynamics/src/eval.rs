@@ -246,8 +246,26 @@ pub fn evaluate(p: &Params, s: &EvalSettings) -> Result<Evaluation, EvalError> {
             ls,
             &s.solver,
             lyapunov::FlowExtras::default(),
-        );
-        return paper_evaluation(ls, sticking, est, start);
+        )?;
+        if let lyapunov::Method::AxisJacobian { step, .. } = ls.method {
+            if est.lle() > UNSTABLE_LLE {
+                return Err(EvalError::UnstableMap {
+                    lle: est.lle(),
+                    step,
+                });
+            }
+        }
+        let stats = Stats {
+            accepted: sticking.stats.accepted + est.stats.accepted,
+            rejected: sticking.stats.rejected + est.stats.rejected,
+            rhs_calls: sticking.stats.rhs_calls + est.stats.rhs_calls,
+        };
+        return Ok(Evaluation {
+            sticking_time: sticking.sticking_time,
+            stats,
+            lyapunov: Some(est),
+            seconds: start.elapsed().as_secs_f64(),
+        });
     }
     let mut meter = StickingMeter::new(s.sticking, s.roots);
     let v0 = p.v0;
@@ -273,114 +291,6 @@ pub fn evaluate(p: &Params, s: &EvalSettings) -> Result<Evaluation, EvalError> {
         lyapunov: Some(est),
         seconds: start.elapsed().as_secs_f64(),
     })
-}
-
-/// The evaluation from the paper's map estimate `est` and the separate sticking time.
-fn paper_evaluation(
-    ls: &LyapunovSettings,
-    sticking: StickingOutcome,
-    est: Result<lyapunov::LyapunovEstimate, lyapunov::LyapunovError>,
-    start: Instant,
-) -> Result<Evaluation, EvalError> {
-    let est = est?;
-    if let lyapunov::Method::AxisJacobian { step, .. } = ls.method {
-        if est.lle() > UNSTABLE_LLE {
-            return Err(EvalError::UnstableMap {
-                lle: est.lle(),
-                step,
-            });
-        }
-    }
-    let stats = Stats {
-        accepted: sticking.stats.accepted + est.stats.accepted,
-        rejected: sticking.stats.rejected + est.stats.rejected,
-        rhs_calls: sticking.stats.rhs_calls + est.stats.rhs_calls,
-    };
-    Ok(Evaluation {
-        sticking_time: sticking.sticking_time,
-        stats,
-        lyapunov: Some(est),
-        seconds: start.elapsed().as_secs_f64(),
-    })
-}
-
-/// Whether [`evaluate_many`] runs points side by side with settings `s` (the paper's map
-/// estimator); otherwise it evaluates them one after the other.
-pub fn evaluates_side_by_side(s: &EvalSettings) -> bool {
-    matches!(
-        s.lyapunov,
-        Some(LyapunovSettings {
-            method: lyapunov::Method::AxisJacobian { .. },
-            ..
-        })
-    )
-}
-
-/// Evaluates many points with the same settings: `next()` gives the points (an id and the
-/// parameters) whenever there is room, `done(id, result)` receives each result as soon as
-/// its point is finished. With the paper's map estimator two points run side by side in the
-/// lanes, and a point that stops early makes room for the next at once (so `next` is asked
-/// again while the other point still runs); each point's sticking time is measured when it
-/// is taken. Every result is bit for bit [`evaluate`]'s for that point (`seconds` counts
-/// from when the point was taken to its result, so it includes the time shared with its
-/// neighbour).
-pub fn evaluate_many(
-    next: &mut dyn FnMut() -> Option<(usize, Params)>,
-    s: &EvalSettings,
-    done: &mut dyn FnMut(usize, Result<Evaluation, EvalError>),
-) {
-    let Some(ls) = s.lyapunov.filter(|_| evaluates_side_by_side(s)) else {
-        while let Some((id, p)) = next() {
-            done(id, evaluate(&p, s));
-        }
-        return;
-    };
-    let lyapunov::Method::AxisJacobian { delta, step } = ls.method else {
-        unreachable!("evaluates_side_by_side checked the method")
-    };
-    // Points taken and waiting for their exponent: the sticking time and the start time.
-    let pending = std::cell::RefCell::new(std::collections::HashMap::<
-        usize,
-        (StickingOutcome, Instant),
-    >::new());
-    let done = std::cell::RefCell::new(done);
-    let mut take = || loop {
-        let (id, p) = next()?;
-        let start = Instant::now();
-        match check_stiffness(&p, s).and_then(|()| measure_sticking(&p, s)) {
-            Ok(sticking) => {
-                pending.borrow_mut().insert(id, (sticking, start));
-                return Some((id, Oscillator::new(p)));
-            }
-            Err(e) => (done.borrow_mut())(id, Err(e)),
-        }
-    };
-    let mut finish = |id: usize, est| {
-        let (sticking, start) = pending
-            .borrow_mut()
-            .remove(&id)
-            .expect("a finished point was taken");
-        (done.borrow_mut())(id, paper_evaluation(&ls, sticking, est, start));
-    };
-    let batch = lyapunov::estimate_oscillators(
-        &mut take,
-        0.0,
-        &INITIAL_STATE,
-        &ls,
-        delta,
-        step,
-        &mut finish,
-    );
-    // Settings the estimator refuses fail every point, as `evaluate` would fail each.
-    if let Err(e) = batch {
-        let waiting: Vec<usize> = pending.borrow_mut().drain().map(|(id, _)| id).collect();
-        for id in waiting {
-            (done.borrow_mut())(id, Err(e.clone().into()));
-        }
-        while let Some((id, _)) = next() {
-            (done.borrow_mut())(id, Err(e.clone().into()));
-        }
-    }
 }
 
 /// Result of a sticking-time evaluation.

@@ -18,7 +18,6 @@ mod settings;
 mod uncertainty;
 
 pub use builder::{Lyapunov, Preset};
-pub(crate) use map::estimate_oscillators;
 pub use settings::{
     EarlyStop, ErrorControl, LyapunovError, LyapunovSettings, Method, Mode, OverrideError,
     PAPER_DELTA, PAPER_MAP_STEP,

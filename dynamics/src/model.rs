@@ -136,89 +136,66 @@ impl Oscillator {
     /// on whether its neighbours needed it).
     #[inline(always)]
     pub fn rhs_lanes(&self, forcing: f64, y: [&Lanes; 3], dy: &mut [Lanes; 3]) {
-        rhs_flat::<LANES>(&[self], &[forcing], y, dy);
-    }
-}
-
-/// [`Oscillator::rhs_lanes`] for `L / LANES` points at once, each with its own parameters
-/// (`os[q]`) and forcing (`forcing[q]`): lanes `q LANES .. (q + 1) LANES` of `y[c]` hold
-/// component `c` of point `q`'s states. Every lane's operations are
-/// [`Oscillator::rhs_lanes`]'s (the same bits); the points' operations run in the same
-/// wide loops, which lets the processor overlap their latencies (the one-point map is
-/// latency-bound: BENCHMARKS.md, issue 26).
-#[inline(always)]
-pub fn rhs_flat<const L: usize>(
-    os: &[&Oscillator],
-    forcing: &[f64],
-    y: [&[f64; L]; 3],
-    dy: &mut [[f64; L]; 3],
-) {
-    let [x, v, z] = y;
-    let par = |i: usize| os[i / LANES];
-    let mut vr = [0.0; L];
-    let mut e = [0.0; L];
-    for i in 0..L {
-        let o = par(i);
-        vr[i] = o.p.v0 - v[i];
-        e[i] = -vr[i] * vr[i] * o.inv_vs2;
-    }
-    let ex = elementary::exp_lanes(e);
-    let mut g = [0.0; L];
-    let mut zmax = [0.0; L];
-    let mut zba = [0.0; L];
-    // 0: α = 0 (relaxing or elastic), 1: α = 1 (plastic), 2: the transition.
-    let mut phase = [0u64; L];
-    for i in 0..L {
-        let o = par(i);
-        let p = &o.p;
+        let p = &self.p;
+        let [x, v, z] = y;
         let (steady, ratio, zmax_c, zba_c) = match p.z {
             ZConvention::SteadyState { ratio } => (true, ratio, 0.0, 0.0),
             ZConvention::Constant { z_max, z_ba } => (false, 0.0, z_max, z_ba),
         };
-        g[i] = p.n0 * (p.mu_k + (p.mu_s - p.mu_k) * ex[i]);
-        let zm = g[i] * o.inv_sigma0;
-        zmax[i] = if steady { zm } else { zmax_c };
-        zba[i] = if steady { ratio * zm } else { zba_c };
-        let az = z[i].abs();
-        phase[i] = if vr[i] * z[i] < 0.0 || az <= zba[i] {
-            0
-        } else if az >= zmax[i] {
-            1
-        } else {
-            2
-        };
-    }
-    let mut alpha = [0.0; L];
-    let mut any = 0u64;
-    for i in 0..L {
-        alpha[i] = if phase[i] == 1 { 1.0 } else { 0.0 };
-        any |= phase[i] & 2;
-    }
-    if any != 0 {
-        let mut arg = [0.0; L];
-        for i in 0..L {
-            let az = z[i].abs();
-            arg[i] = PI * (az - 0.5 * (zmax[i] + zba[i])) / (zmax[i] - zba[i]);
+        let mut vr = [0.0; LANES];
+        let mut e = [0.0; LANES];
+        for i in 0..LANES {
+            vr[i] = p.v0 - v[i];
+            e[i] = -vr[i] * vr[i] * self.inv_vs2;
         }
-        let s = elementary::sin_lanes(arg);
-        for i in 0..L {
-            if phase[i] == 2 {
-                alpha[i] = 0.5 * (s[i] + 1.0);
+        let e = elementary::exp_lanes(e);
+        let mut g = [0.0; LANES];
+        let mut zmax = [0.0; LANES];
+        let mut zba = [0.0; LANES];
+        // 0: α = 0 (relaxing or elastic), 1: α = 1 (plastic), 2: the transition.
+        let mut phase = [0u64; LANES];
+        for i in 0..LANES {
+            g[i] = p.n0 * (p.mu_k + (p.mu_s - p.mu_k) * e[i]);
+            let zm = g[i] * self.inv_sigma0;
+            zmax[i] = if steady { zm } else { zmax_c };
+            zba[i] = if steady { ratio * zm } else { zba_c };
+            let az = z[i].abs();
+            phase[i] = if vr[i] * z[i] < 0.0 || az <= zba[i] {
+                0
+            } else if az >= zmax[i] {
+                1
+            } else {
+                2
+            };
+        }
+        let mut alpha = [0.0; LANES];
+        let mut any = 0u64;
+        for i in 0..LANES {
+            alpha[i] = if phase[i] == 1 { 1.0 } else { 0.0 };
+            any |= phase[i] & 2;
+        }
+        if any != 0 {
+            let mut arg = [0.0; LANES];
+            for i in 0..LANES {
+                let az = z[i].abs();
+                arg[i] = PI * (az - 0.5 * (zmax[i] + zba[i])) / (zmax[i] - zba[i]);
+            }
+            let s = elementary::sin_lanes(arg);
+            for i in 0..LANES {
+                if phase[i] == 2 {
+                    alpha[i] = 0.5 * (s[i] + 1.0);
+                }
             }
         }
-    }
-    let [dx, dv, dz] = dy;
-    for i in 0..L {
-        let o = par(i);
-        let p = &o.p;
-        let zd = vr[i] - alpha[i] * p.sigma0 / g[i] * z[i] * vr[i].abs();
-        let f_r = p.sigma0 * z[i] + p.sigma1 * zd + p.sigma2 * vr[i];
-        dx[i] = v[i];
-        dv[i] = (-p.d * v[i] - p.k1 * x[i] * x[i] * x[i] - p.k2 * x[i]
-            + p.n0 * f_r
-            + forcing[i / LANES])
-            * o.inv_m;
-        dz[i] = zd;
+        let [dx, dv, dz] = dy;
+        for i in 0..LANES {
+            let zd = vr[i] - alpha[i] * p.sigma0 / g[i] * z[i] * vr[i].abs();
+            let f_r = p.sigma0 * z[i] + p.sigma1 * zd + p.sigma2 * vr[i];
+            dx[i] = v[i];
+            dv[i] = (-p.d * v[i] - p.k1 * x[i] * x[i] * x[i] - p.k2 * x[i] + p.n0 * f_r + forcing)
+                * self.inv_m;
+            dz[i] = zd;
+        }
     }
 }
 

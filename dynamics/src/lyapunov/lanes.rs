@@ -19,17 +19,15 @@
 use super::map::Stepper;
 use super::{orthonormalise, LyapunovError};
 use crate::elementary;
-use crate::model::{rhs_flat, Lanes, Oscillator, LANES};
+use crate::model::{Lanes, Oscillator, LANES};
 
 /// Steps per chunk: the forcing of `3 · CHUNK` stage times and the logarithms of
 /// `k · CHUNK` diagonals are computed together.
-pub(super) const CHUNK: usize = 64;
+const CHUNK: usize = 64;
 
-/// One point's map state (n = 3, k ≤ 3 columns): the oscillator, the main trajectory, the
-/// frame, and the chunk's forcing and diagonals.
-#[derive(Clone)]
-pub(super) struct Slot {
-    o: Oscillator,
+/// The map estimator's state for the oscillator (n = 3, k ≤ 3 columns).
+pub(super) struct OscillatorMap<'a> {
+    o: &'a Oscillator,
     k: usize,
     delta: f64,
     h: f64,
@@ -44,12 +42,17 @@ pub(super) struct Slot {
     forcing: [[f64; 3]; CHUNK],
     /// The Gram–Schmidt diagonals of each step of the chunk (1.0 where unused).
     norms: [f64; 3 * CHUNK],
-    /// Set once a step failed; the slot's later steps are not used.
-    failed: Option<LyapunovError>,
 }
 
-impl Slot {
-    pub(super) fn new(o: Oscillator, t0: f64, x0: &[f64], k: usize, delta: f64, h: f64) -> Self {
+impl<'a> OscillatorMap<'a> {
+    pub(super) fn new(
+        o: &'a Oscillator,
+        t0: f64,
+        x0: &[f64],
+        k: usize,
+        delta: f64,
+        h: f64,
+    ) -> Self {
         let mut q = [0.0; 9];
         for j in 0..k {
             q[j * 3 + j] = 1.0;
@@ -66,19 +69,13 @@ impl Slot {
             next: [0.0; 9],
             forcing: [[0.0; 3]; CHUNK],
             norms: [1.0; 3 * CHUNK],
-            failed: None,
         }
     }
 
-    /// Steps taken.
-    pub(super) fn steps(&self) -> u64 {
-        self.steps
-    }
-
-    /// The forcing of the next `m` steps (stage times as the generic map computes them:
-    /// t = t0 + steps·h, t + 0.5 h, t + h).
+    /// `m ≤ CHUNK` steps; their logarithms added to `acc` if given.
     #[inline(always)]
-    fn prepare(&mut self, m: usize) {
+    fn chunk(&mut self, m: usize, acc: Option<&mut [f64]>) -> Result<(), LyapunovError> {
+        // Stage times as the generic map computes them: t = t0 + steps·h, t + 0.5 h, t + h.
         let mut ts = [0.0; 3 * CHUNK];
         for s in 0..m {
             let t = self.t0 + (self.steps + s as u64) as f64 * self.h;
@@ -95,32 +92,34 @@ impl Slot {
                 self.forcing[i / 3][i % 3] = *v;
             }
         }
-    }
-
-    /// The logarithms of the chunk's `m` steps added to `acc`, in step order.
-    #[inline(always)]
-    fn add_logs(&self, m: usize, acc: &mut [f64]) {
-        let mut logs = [0.0; 3 * CHUNK];
-        for (out, r) in logs
-            .chunks_exact_mut(LANES)
-            .zip(self.norms.chunks_exact(LANES))
-        {
-            out.copy_from_slice(&elementary::ln_lanes::<LANES>(
-                r.try_into().expect("LANES diagonals"),
-            ));
-        }
         for s in 0..m {
-            for (a, l) in acc.iter_mut().zip(&logs[3 * s..3 * s + self.k]) {
-                *a += l;
+            self.step(s)?;
+        }
+        if let Some(acc) = acc {
+            let mut logs = [0.0; 3 * CHUNK];
+            for (out, r) in logs
+                .chunks_exact_mut(LANES)
+                .zip(self.norms.chunks_exact(LANES))
+            {
+                out.copy_from_slice(&elementary::ln_lanes::<LANES>(
+                    r.try_into().expect("LANES diagonals"),
+                ));
+            }
+            for s in 0..m {
+                for (a, l) in acc.iter_mut().zip(&logs[3 * s..3 * s + self.k]) {
+                    *a += l;
+                }
             }
         }
+        Ok(())
     }
 
-    /// The lanes of this step's 7 states: lane 0 the main state, 1 + 2j and 2 + 2j the
-    /// state ± δ on axis j, 7 a spare.
+    /// Step `s` of the chunk.
     #[inline(always)]
-    fn start_lanes(&self) -> [Lanes; 3] {
-        let d = self.delta;
+    fn step(&mut self, s: usize) -> Result<(), LyapunovError> {
+        let (d, h) = (self.delta, self.h);
+        let o = self.o;
+        // Lane 0 the main state, 1 + 2j and 2 + 2j the state ± δ on axis j, 7 a spare.
         let mut x: Lanes = [self.x[0]; LANES];
         let mut v: Lanes = [self.x[1]; LANES];
         let mut z: Lanes = [self.x[2]; LANES];
@@ -130,29 +129,48 @@ impl Slot {
         v[4] -= d;
         z[5] += d;
         z[6] -= d;
-        [x, v, z]
-    }
-
-    /// The end of step `s` from the RK4 result `y`: the Jacobian, the frame, the diagonals.
-    #[inline(always)]
-    fn finish_step(&mut self, s: usize, y: [Lanes; 3]) {
-        if self.failed.is_some() {
-            return;
-        }
-        let (d, h) = (self.delta, self.h);
+        let f = self.forcing[s];
+        let mut k1 = [[0.0; LANES]; 3];
+        let mut k2 = [[0.0; LANES]; 3];
+        let mut k3 = [[0.0; LANES]; 3];
+        let mut k4 = [[0.0; LANES]; 3];
+        o.rhs_lanes(f[0], [&x, &v, &z], &mut k1);
+        let a = 0.5 * h;
+        let t1 = [
+            axpy(&x, a, &k1[0]),
+            axpy(&v, a, &k1[1]),
+            axpy(&z, a, &k1[2]),
+        ];
+        o.rhs_lanes(f[1], [&t1[0], &t1[1], &t1[2]], &mut k2);
+        let t2 = [
+            axpy(&x, a, &k2[0]),
+            axpy(&v, a, &k2[1]),
+            axpy(&z, a, &k2[2]),
+        ];
+        o.rhs_lanes(f[1], [&t2[0], &t2[1], &t2[2]], &mut k3);
+        let t3 = [
+            axpy(&x, h, &k3[0]),
+            axpy(&v, h, &k3[1]),
+            axpy(&z, h, &k3[2]),
+        ];
+        o.rhs_lanes(f[2], [&t3[0], &t3[1], &t3[2]], &mut k4);
+        let w = h / 6.0;
+        let mut y = [x, v, z];
         let mut finite = true;
-        for yc in &y {
+        for (c, yc) in y.iter_mut().enumerate() {
+            for i in 0..LANES {
+                yc[i] += w * (k1[c][i] + 2.0 * (k2[c][i] + k3[c][i]) + k4[c][i]);
+            }
             for yv in &yc[..7] {
                 finite &= yv.is_finite();
             }
         }
         let t_next = self.t0 + (self.steps + 1) as f64 * h;
         if !finite {
-            self.failed = Some(LyapunovError::Diverged {
+            return Err(LyapunovError::Diverged {
                 t: t_next,
                 so_far: None,
             });
-            return;
         }
         // JG column j (axis j), row i (component i), as the generic map's `jg[j n + i]`.
         let mut jg = [0.0; 9];
@@ -174,164 +192,70 @@ impl Slot {
             self.next[c * 3..c * 3 + 3].copy_from_slice(&out);
         }
         let mut r = [0.0; 3];
-        if let Err(e) = orthonormalise(&mut self.next[..3 * k], &mut r[..k], 3, k, t_next) {
-            self.failed = Some(e);
-            return;
-        }
+        orthonormalise(&mut self.next[..3 * k], &mut r[..k], 3, k, t_next)?;
         std::mem::swap(&mut self.q, &mut self.next);
         self.norms[3 * s..3 * s + k].copy_from_slice(&r[..k]);
         self.steps += 1;
+        Ok(())
     }
 }
 
-/// `m ≤ CHUNK` steps of `P` points side by side (all with the same step `h`) in
-/// `L = P · LANES` lanes, their logarithms added to `acc[p]` where given. A point whose step
-/// fails keeps its error in [`Slot::failed`] and takes no further steps; the others go on.
+/// `y + a k` on every lane.
 #[inline(always)]
-fn chunk<const P: usize, const L: usize>(
-    slots: &mut [&mut Slot; P],
-    m: usize,
-    acc: [Option<&mut [f64]>; P],
-) {
-    const { assert!(L == P * LANES) };
-    for slot in slots.iter_mut() {
-        slot.prepare(m);
-    }
-    let h = slots[0].h;
-    let os: [Oscillator; P] = std::array::from_fn(|q| slots[q].o);
-    let os: [&Oscillator; P] = std::array::from_fn(|q| &os[q]);
-    for s in 0..m {
-        let mut y = [[0.0; L]; 3];
-        for (q, slot) in slots.iter().enumerate() {
-            let l = slot.start_lanes();
-            for c in 0..3 {
-                y[c][q * LANES..(q + 1) * LANES].copy_from_slice(&l[c]);
-            }
-        }
-        let f = |stage: usize| -> [f64; P] { std::array::from_fn(|q| slots[q].forcing[s][stage]) };
-        let mut k1 = [[0.0; L]; 3];
-        let mut k2 = [[0.0; L]; 3];
-        let mut k3 = [[0.0; L]; 3];
-        let mut k4 = [[0.0; L]; 3];
-        rhs_flat(&os, &f(0), [&y[0], &y[1], &y[2]], &mut k1);
-        let a = 0.5 * h;
-        let t1 = axpy3(&y, a, &k1);
-        rhs_flat(&os, &f(1), [&t1[0], &t1[1], &t1[2]], &mut k2);
-        let t2 = axpy3(&y, a, &k2);
-        rhs_flat(&os, &f(1), [&t2[0], &t2[1], &t2[2]], &mut k3);
-        let t3 = axpy3(&y, h, &k3);
-        rhs_flat(&os, &f(2), [&t3[0], &t3[1], &t3[2]], &mut k4);
-        let w = h / 6.0;
-        for c in 0..3 {
-            for i in 0..L {
-                y[c][i] += w * (k1[c][i] + 2.0 * (k2[c][i] + k3[c][i]) + k4[c][i]);
-            }
-        }
-        for (q, slot) in slots.iter_mut().enumerate() {
-            let part = |c: usize| -> Lanes {
-                y[c][q * LANES..(q + 1) * LANES]
-                    .try_into()
-                    .expect("LANES lanes")
-            };
-            slot.finish_step(s, [part(0), part(1), part(2)]);
-        }
-    }
-    for (slot, acc) in slots.iter().zip(acc) {
-        if let (None, Some(acc)) = (&slot.failed, acc) {
-            slot.add_logs(m, acc);
-        }
-    }
-}
-
-/// `y + a k` on every lane of every component.
-#[inline(always)]
-fn axpy3<const L: usize>(y: &[[f64; L]; 3], a: f64, k: &[[f64; L]; 3]) -> [[f64; L]; 3] {
-    let mut out = [[0.0; L]; 3];
-    for c in 0..3 {
-        for i in 0..L {
-            out[c][i] = y[c][i] + a * k[c][i];
-        }
+fn axpy(y: &Lanes, a: f64, k: &Lanes) -> Lanes {
+    let mut out = [0.0; LANES];
+    for i in 0..LANES {
+        out[i] = y[i] + a * k[i];
     }
     out
 }
 
-/// One chunk in the widest lanes the processor has (see the module).
-fn run_chunk<const P: usize, const L: usize>(
-    slots: &mut [&mut Slot; P],
-    m: usize,
-    acc: [Option<&mut [f64]>; P],
-) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: `chunk_avx2` needs AVX2, which the processor was just found to have;
-            // it is the same safe code as `chunk`, compiled for AVX2.
-            #[allow(unsafe_code)]
-            return unsafe { chunk_avx2::<P, L>(slots, m, acc) };
-        }
-    }
-    chunk::<P, L>(slots, m, acc)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn chunk_avx2<const P: usize, const L: usize>(
-    slots: &mut [&mut Slot; P],
-    m: usize,
-    acc: [Option<&mut [f64]>; P],
-) {
-    chunk::<P, L>(slots, m, acc)
-}
-
-/// The map estimator for one point: a [`Slot`] stepped alone.
-pub(super) struct OscillatorMap(Slot);
-
-impl OscillatorMap {
-    pub(super) fn new(o: &Oscillator, t0: f64, x0: &[f64], k: usize, delta: f64, h: f64) -> Self {
-        Self(Slot::new(*o, t0, x0, k, delta, h))
-    }
-}
-
-impl Stepper for OscillatorMap {
+impl Stepper for OscillatorMap<'_> {
     fn run(&mut self, steps: u64, mut acc: Option<&mut [f64]>) -> Result<(), LyapunovError> {
         let mut left = steps;
         while left > 0 {
             let m = left.min(CHUNK as u64) as usize;
-            run_chunk::<1, LANES>(&mut [&mut self.0], m, [acc.as_deref_mut()]);
-            if let Some(e) = self.0.failed.take() {
-                return Err(e);
-            }
+            run_chunk(self, m, acc.as_deref_mut())?;
             left -= m as u64;
         }
         Ok(())
     }
 
     fn steps(&self) -> u64 {
-        self.0.steps
+        self.steps
     }
 
     fn state(&self) -> &[f64] {
-        &self.0.x
+        &self.x
     }
 }
 
-/// Steps two slots side by side by `m ≤ CHUNK` steps (each slot's logarithms into its own
-/// `acc`), or one alone.
-pub(super) fn run_pair(
-    a: &mut Slot,
-    acc_a: Option<&mut [f64]>,
-    b: Option<(&mut Slot, Option<&mut [f64]>)>,
+/// One chunk in the widest lanes the processor has (see the module).
+fn run_chunk(
+    map: &mut OscillatorMap<'_>,
     m: usize,
-) {
-    match b {
-        Some((b, acc_b)) => run_chunk::<2, { 2 * LANES }>(&mut [a, b], m, [acc_a, acc_b]),
-        None => run_chunk::<1, LANES>(&mut [a], m, [acc_a]),
+    acc: Option<&mut [f64]>,
+) -> Result<(), LyapunovError> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: `chunk_avx2` needs AVX2, which the processor was just found to have;
+            // it is the same safe code as `chunk`, compiled for AVX2.
+            #[allow(unsafe_code)]
+            return unsafe { chunk_avx2(map, m, acc) };
+        }
     }
+    map.chunk(m, acc)
 }
 
-/// A slot's error, if a step failed (taken: the slot is done with it).
-pub(super) fn take_failure(slot: &mut Slot) -> Option<LyapunovError> {
-    slot.failed.take()
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn chunk_avx2(
+    map: &mut OscillatorMap<'_>,
+    m: usize,
+    acc: Option<&mut [f64]>,
+) -> Result<(), LyapunovError> {
+    map.chunk(m, acc)
 }
 
 #[cfg(test)]
@@ -355,12 +279,7 @@ mod tests {
             map.run(p, Some(&mut acc)).unwrap();
         }
         (
-            map.0
-                .x
-                .iter()
-                .chain(&map.0.q)
-                .map(|v| v.to_bits())
-                .collect(),
+            map.x.iter().chain(&map.q).map(|v| v.to_bits()).collect(),
             acc.iter().map(|v| v.to_bits()).collect(),
         )
     }
@@ -385,18 +304,18 @@ mod tests {
             return;
         }
         let o = chaotic_p2();
-        let mut a = Slot::new(o, 0.0, &[0.0; 3], 3, 1e-4, 0.005);
-        let mut b = a.clone();
+        let mut a = OscillatorMap::new(&o, 0.0, &[0.0; 3], 3, 1e-4, 0.005);
+        let mut b = OscillatorMap::new(&o, 0.0, &[0.0; 3], 3, 1e-4, 0.005);
         let (mut acc_a, mut acc_b) = (vec![0.0; 3], vec![0.0; 3]);
         for _ in 0..50 {
-            chunk::<1, LANES>(&mut [&mut a], CHUNK, [Some(&mut acc_a)]);
+            a.chunk(CHUNK, Some(&mut acc_a)).unwrap();
             // SAFETY: AVX2 was detected above.
             #[allow(unsafe_code)]
             unsafe {
-                chunk_avx2::<1, LANES>(&mut [&mut b], CHUNK, [Some(&mut acc_b)])
+                chunk_avx2(&mut b, CHUNK, Some(&mut acc_b)).unwrap()
             };
         }
-        let bits = |m: &Slot, acc: &[f64]| -> Vec<u64> {
+        let bits = |m: &OscillatorMap, acc: &[f64]| -> Vec<u64> {
             m.x.iter()
                 .chain(&m.q)
                 .chain(acc)
