@@ -119,7 +119,7 @@ pub(crate) struct FlowExtras {
     pub precision: Option<Precision>,
     /// When the trajectory counts as escaped.
     pub escape: Option<EscapeBound>,
-    /// Refuse blocks shorter than `|y| / |f(t, y)|` at the start of the averaging.
+    /// Refuse blocks shorter than `1 / max_j |∂f/∂y_j|` at the start of the averaging.
     pub scale_check: bool,
 }
 
@@ -169,14 +169,35 @@ pub(crate) fn max_abs(y: &[f64]) -> f64 {
     y.iter().fold(0.0, |m: f64, v| m.max(v.abs()))
 }
 
-/// The system's own time scale at `(t, y)`: the time `|y| / |f(t, y)|` (Euclidean norms)
-/// it takes to move by its own size; `None` where `f` vanishes or is not finite.
+/// The system's own time scale at `(t, y)`: `1 / max_j |∂f/∂y_j|` (Euclidean norm of each
+/// column of the Jacobian, by forward differences along the axes), the time in which the
+/// fastest linearised motion there changes a perturbation by its own size. It does not
+/// depend on where the state is (an offset of the state, or a fixed point away from the
+/// origin, leaves it alone); `None` where the Jacobian vanishes or is not finite.
 pub(crate) fn own_time_scale<S: DynamicalSystem>(sys: &S, t: f64, y: &[f64]) -> Option<f64> {
-    let mut f = vec![0.0; y.len()];
-    sys.rhs(t, y, &mut f);
-    let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
-    let (ny, nf) = (norm(y), norm(&f));
-    (nf > 0.0 && nf.is_finite() && ny.is_finite()).then(|| ny / nf)
+    let n = y.len();
+    let mut f0 = vec![0.0; n];
+    sys.rhs(t, y, &mut f0);
+    let (mut shifted, mut f1) = (y.to_vec(), vec![0.0; n]);
+    let mut rate: f64 = 0.0;
+    for j in 0..n {
+        let eps = 1e-7 * y[j].abs().max(1.0);
+        shifted[j] = y[j] + eps;
+        sys.rhs(t, &shifted, &mut f1);
+        shifted[j] = y[j];
+        let col = f1
+            .iter()
+            .zip(&f0)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum::<f64>()
+            .sqrt()
+            / eps;
+        if !col.is_finite() {
+            return None;
+        }
+        rate = rate.max(col);
+    }
+    (rate > 0.0).then(|| 1.0 / rate)
 }
 
 /// [`LyapunovError::TooShort`] if blocks of `block` are shorter than the system's own

@@ -545,9 +545,10 @@ mod tests {
         assert!(lo <= e.lle() && e.lle() <= hi && lo < hi);
     }
 
-    /// Blocks shorter than the system's own time scale (`|y|/|f|` = 1 for the centre) are
-    /// refused on both estimators, naming the lengths; `average(1e-9)` no longer returns a
-    /// value with a tight interval.
+    /// Blocks shorter than the system's own time scale (`1/max_j |∂f/∂y_j|` = 1 for the
+    /// centre) are refused on both estimators, naming the lengths; `average(1e-9)` no longer
+    /// returns a value with a tight interval. A regular system resting at a fixed point far
+    /// from the origin is not refused (its time scale is its relaxation time).
     #[test]
     fn averaging_shorter_than_the_systems_time_scale_is_refused() {
         let e = Lyapunov::new(Flow)
@@ -556,14 +557,41 @@ mod tests {
             .unwrap_err();
         assert!(
             matches!(e, LyapunovError::TooShort { block, scale }
-            if block == 5e-10 && (scale - 1.0).abs() < 1e-12),
+            if block == 5e-10 && (scale - 1.0).abs() < 1e-6),
             "{e}"
         );
         assert!(
             e.to_string().starts_with(
                 "averaging blocks of 5e-10 time units are shorter than the system's own time \
-                 scale at the start of the averaging, |y|/|f(t, y)| = 1.0000e0"
+                 scale at the start of the averaging, 1/max_j |∂f/∂y_j| = 1.0000e0"
             ),
+            "{e}"
+        );
+        // ẋ = −(x − 1000), ẏ = −2 (y + 500): at rest at (1000, −500) after the transient,
+        // where f = 0 (a scale |y|/|f| would be infinite); the rates are 1 and 2.
+        struct Rest;
+        impl DynamicalSystem for Rest {
+            fn dim(&self) -> usize {
+                2
+            }
+            fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+                dy[0] = -(y[0] - 1000.0);
+                dy[1] = -2.0 * (y[1] + 500.0);
+            }
+        }
+        let e = Lyapunov::new(Rest)
+            .average(100.0)
+            .blocks(10)
+            .run(&[999.0, -499.0])
+            .unwrap();
+        assert!((e.lle() + 1.0).abs() < 1e-3, "{e}");
+        let e = Lyapunov::new(Rest)
+            .average(0.4)
+            .blocks(2)
+            .run(&[999.0, -499.0])
+            .unwrap_err();
+        assert!(
+            matches!(e, LyapunovError::TooShort { scale, .. } if (scale - 0.5).abs() < 1e-6),
             "{e}"
         );
         let paper = Lyapunov::new(Flow)

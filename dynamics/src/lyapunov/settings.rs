@@ -320,13 +320,13 @@ pub enum LyapunovError {
     /// spread cannot measure the uncertainty.
     #[error(
         "averaging blocks of {block:e} time units are shorter than the system's own time \
-         scale at the start of the averaging, |y|/|f(t, y)| = {scale:.4e}: lengthen the \
+         scale at the start of the averaging, 1/max_j |∂f/∂y_j| = {scale:.4e}: lengthen the \
          averaging time (`average`) or use fewer blocks"
     )]
     TooShort {
         /// Length of one block.
         block: f64,
-        /// `|y| / |f(t, y)|` at the start of the averaging.
+        /// `1 / max_j |∂f/∂y_j|` (the fastest linearised rate) at the start of the averaging.
         scale: f64,
     },
     /// Integration failed.
