@@ -121,7 +121,20 @@ pub(crate) struct FlowExtras {
     pub escape: Option<EscapeBound>,
     /// Refuse blocks shorter than `1 / max_j |∂f/∂y_j|` at the start of the averaging.
     pub scale_check: bool,
+    /// The paper's map: refuse a stretch (transient, block) of more steps than this.
+    pub map_step_budget: Option<u64>,
+    /// Refuse dimensions above [`MAX_DENSE_DIM`] for the paper's map and the spectrum.
+    pub dim_check: bool,
+    /// Name a right-hand side that returns NaN/∞ at a finite state (`RhsNotFinite`)
+    /// instead of calling it a divergence; off for the oscillator's evaluations, whose
+    /// errors keep their wording.
+    pub name_rhs: bool,
 }
+
+/// Largest dimension the builder accepts for the paper's map (2n + 1 states of n) and for
+/// the whole spectrum (n² frame entries): their memory grows as n², and an allocation that
+/// fails aborts the process instead of returning an error.
+pub const MAX_DENSE_DIM: usize = 1000;
 
 /// A stop on the relative precision of `λ1`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -229,12 +242,19 @@ pub(crate) fn estimate_flow<S: DynamicalSystem>(
     let n = sys.dim();
     check_start(n, t0, x0)?;
     let k = s.columns(n);
+    if extras.dim_check && k > 1 && n > MAX_DENSE_DIM {
+        return Err(LyapunovError::InvalidSetting {
+            name: "dimension",
+            reason: "the whole spectrum supports dimensions up to MAX_DENSE_DIM = 1000 \
+                     (its frame grows as n²); estimate the largest exponent instead",
+        });
+    }
     let (tangent, delta, m) = match s.method {
         Method::AxisJacobian { .. } => {
             return Err(LyapunovError::InvalidSetting {
                 name: "method",
                 reason: "the paper's map estimator has no adaptive integration to observe: \
-                         call estimate_exponents",
+                         use Lyapunov::run",
             })
         }
         Method::Perturbation { delta } => (false, delta, 2 * k),
@@ -265,7 +285,8 @@ pub(crate) fn estimate_flow<S: DynamicalSystem>(
         },
         ..*solver
     };
-    let mut solver = Dopri5::new(aug, t0, &y, opts)?;
+    let mut solver =
+        Dopri5::new(aug, t0, &y, opts).map_err(|e| non_finite(e, n, tangent, extras.name_rhs))?;
     if extras.frame_control {
         solver.control_companions(crate::ode::CompanionControl {
             n,
@@ -298,18 +319,6 @@ pub(crate) fn estimate_flow<S: DynamicalSystem>(
         let mut since = 0;
         loop {
             let status = solver.step().map_err(|e| match e {
-                OdeError::NonFinite { t } => LyapunovError::Diverged { t, so_far: None },
-                OdeError::NonFiniteRhs {
-                    t,
-                    component,
-                    value,
-                } => LyapunovError::RhsNotFinite {
-                    t,
-                    component: component % n,
-                    value,
-                    companion: component >= n,
-                    so_far: None,
-                },
                 OdeError::MaxStepsExceeded { t, steps } => LyapunovError::StepBudget {
                     t,
                     steps,
@@ -317,7 +326,7 @@ pub(crate) fn estimate_flow<S: DynamicalSystem>(
                     step: solver.last_step(),
                     so_far: None,
                 },
-                e => e.into(),
+                e => non_finite(e, n, tangent, extras.name_rhs),
             })?;
             if solver.y()[..n].iter().any(|v| !v.is_finite()) {
                 return Err(LyapunovError::Diverged {
@@ -399,6 +408,7 @@ pub(crate) fn estimate_flow<S: DynamicalSystem>(
     }
     let bound = escape.during_averaging(peak);
     while averages.used() < s.blocks {
+        let steps_before = averaged_steps;
         let mut acc = vec![0.0; k];
         let stop = t_avg_start + (averages.used() + 1) as f64 * block_len;
         let step = run_to(
@@ -411,7 +421,7 @@ pub(crate) fn estimate_flow<S: DynamicalSystem>(
         );
         if let Err(e) = step {
             return Err(if averages.used() > 0 {
-                e.with_so_far(|| averages.snapshot(solver.stats(), averaged_steps))
+                e.with_so_far(|| averages.snapshot(solver.stats(), steps_before))
             } else {
                 e
             });
@@ -424,7 +434,10 @@ pub(crate) fn estimate_flow<S: DynamicalSystem>(
     let t_min_end = t_min_end.max(solver.t());
     if t_min_end > solver.t() {
         let mut ignore = 0;
-        run_to(&mut solver, t_min_end, None, &mut ignore, bound, &mut peak)?;
+        if let Err(e) = run_to(&mut solver, t_min_end, None, &mut ignore, bound, &mut peak) {
+            // Every block is done: the error carries the whole estimate.
+            return Err(e.with_so_far(|| averages.snapshot(solver.stats(), averaged_steps)));
+        }
     }
     let target_met = extras.precision.map(|p| averages.precise(Some(p)));
     let mut e = averages.finish(solver.stats(), averaged_steps);
@@ -447,9 +460,42 @@ pub(crate) fn estimate_exponents<S: DynamicalSystem>(
         Method::AxisJacobian { delta, step } => {
             s.validate()?;
             check_start(sys.dim(), t0, x0)?;
+            if extras.dim_check && sys.dim() > MAX_DENSE_DIM {
+                return Err(LyapunovError::InvalidSetting {
+                    name: "dimension",
+                    reason: "the paper's map supports dimensions up to MAX_DENSE_DIM = 1000 \
+                             (its 2n + 1 states of n grow as n²)",
+                });
+            }
             map::estimate(&sys, t0, x0, s, delta, step, extras)
         }
         _ => estimate_flow(sys, t0, x0, s, solver, 0.0, |_| {}, extras),
+    }
+}
+
+/// The estimator's error for an integrator error on the augmented system of `n`-dimensional
+/// states: a non-finite state is `Diverged`, a non-finite right-hand side `RhsNotFinite` with
+/// the component in the system's own numbering and whether it was a companion (with
+/// `name_rhs`; else `Diverged`, the oscillator evaluations' wording).
+fn non_finite(e: OdeError, n: usize, tangent: bool, name_rhs: bool) -> LyapunovError {
+    match e {
+        OdeError::NonFinite { t } => LyapunovError::Diverged { t, so_far: None },
+        OdeError::NonFiniteRhs { t, .. } if !name_rhs => {
+            LyapunovError::Diverged { t, so_far: None }
+        }
+        OdeError::NonFiniteRhs {
+            t,
+            component,
+            value,
+        } => LyapunovError::RhsNotFinite {
+            t,
+            component: component % n,
+            value,
+            companion: component >= n,
+            tangent,
+            so_far: None,
+        },
+        e => e.into(),
     }
 }
 

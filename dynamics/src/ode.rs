@@ -414,9 +414,10 @@ impl<S: DynamicalSystem> Dopri5<S> {
                 value,
             };
         }
-        // The stage points lie within h (< 1e-12 |t|) of the state: a non-finite stage
-        // derivative there is the right-hand side's too.
-        for k in &self.k[1..] {
+        // The stage points k2..k6 are evaluated at lie within h (< 1e-12 |t|) of the state:
+        // a non-finite derivative there is the right-hand side's too. Not k7: it is evaluated
+        // at the new state, which is non-finite whenever this is asked.
+        for k in &self.k[1..6] {
             if let Some((component, value)) = first_non_finite(k) {
                 return OdeError::NonFiniteRhs {
                     t: self.t,

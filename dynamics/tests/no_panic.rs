@@ -1,5 +1,6 @@
 //! No panic is reachable from the estimators' public API (issue 28): random systems of
-//! dimension 0–6 (linear, with a quadratic term, with a right-hand side that turns NaN),
+//! dimension 0–6 (linear, with a quadratic term, with a right-hand side that turns NaN
+//! below y_0 = −2, where some starts and perturbed copies begin),
 //! random settings through every builder call, random starts (non-finite included), and
 //! random interval levels. Every run ends in `Ok` or a typed `Err` whose message is not
 //! empty; the runs are kept short (averaging ≤ 40 units, small step budgets) so that the
@@ -64,7 +65,7 @@ fn system_and_start() -> impl Strategy<Value = (Random, Vec<f64>)> {
                 any::<bool>(),
                 len.prop_flat_map(|len| {
                     prop_oneof![
-                        9 => prop::collection::vec(-2.0f64..2.0, len),
+                        9 => prop::collection::vec(-3.0f64..3.0, len),
                         1 => prop::collection::vec(odd(-2.0..2.0), len),
                     ]
                 }),
@@ -213,6 +214,7 @@ proptest! {
         c in calls(),
         level in odd(0.0..1.0),
     ) {
+        let n = sys.n;
         let b = build(sys, &c);
         // The resolved settings and options can always be read.
         let _ = (b.settings(), b.solver_options());
@@ -230,7 +232,22 @@ proptest! {
                     Err(err) => prop_assert!(!(level > 0.0 && level < 1.0), "{err}"),
                 }
             }
-            Err(err) => prop_assert!(!err.to_string().is_empty()),
+            Err(err) => {
+                prop_assert!(!err.to_string().is_empty());
+                // A right-hand side's NaN is always named in the system's own numbering,
+                // never leaked as an integrator error on the augmented system.
+                prop_assert!(
+                    !matches!(err, LyapunovError::Ode(dynamics::ode::OdeError::NonFiniteRhs { .. })),
+                    "{err:?}"
+                );
+                if let LyapunovError::RhsNotFinite { component, .. } = &err {
+                    prop_assert!(*component < n, "{err:?}");
+                }
+                // The estimate so far is a real one: at least one block, finite values.
+                if let Some(e) = err.so_far() {
+                    prop_assert!(!e.blocks.is_empty() && e.lle().is_finite(), "{err:?}");
+                }
+            }
         }
     }
 }

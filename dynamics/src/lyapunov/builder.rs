@@ -23,7 +23,9 @@ pub enum Preset {
     /// the 95 % interval's half-width is below 1 % of `|λ1|` (at least 10 blocks, at most
     /// 500, i.e. 250 000 units), rtol 1e-9, atol 1e-11. Costs 11–700 × one sign-preset run
     /// (BENCHMARKS.md: 0.3–14 s on fourteen literature flows); where the cap comes first
-    /// (3 of those flows) [`LyapunovEstimate::met_target`] says so.
+    /// (3 of those flows) [`LyapunovEstimate::met_target`] says so. With the paper's map
+    /// (`.method(Method::PAPER)`) there is no precision stop: the whole cap is averaged and
+    /// `met_target()` is `None`.
     Value,
 }
 
@@ -182,7 +184,8 @@ impl<S: DynamicalSystem> Lyapunov<S> {
     /// on: the estimate ends with [`LyapunovError::Escaped`] and the estimate of the blocks
     /// so far. Without it the bound is [`ESCAPE_FACTOR`] (10³) times the largest
     /// `max |y_i|` of the start and the transient (at least 1), checked during the averaging;
-    /// `f64::INFINITY` turns the check off. The paper's map checks it at block ends.
+    /// `f64::INFINITY` turns the check off. The paper's map checks it at block ends and
+    /// takes the transient's largest value from its start and its end.
     pub fn escape_bound(mut self, bound: f64) -> Self {
         self.set.escape = Some(bound);
         self
@@ -344,6 +347,7 @@ impl<S: DynamicalSystem> Lyapunov<S> {
 
     /// The checks and controls the builder adds to the estimators.
     fn extras(&self, precision: Option<Precision>) -> Result<FlowExtras, LyapunovError> {
+        let max_steps = self.resolve().1.max_steps;
         let escape = match self.set.escape {
             Some(b) if !(b > 0.0) => {
                 return Err(LyapunovError::InvalidSetting {
@@ -359,6 +363,9 @@ impl<S: DynamicalSystem> Lyapunov<S> {
             precision,
             escape: Some(escape),
             scale_check: true,
+            map_step_budget: Some(max_steps),
+            dim_check: true,
+            name_rhs: true,
         })
     }
 
@@ -392,7 +399,7 @@ impl<S: DynamicalSystem> Lyapunov<S> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lyapunov::Verdict;
+    use crate::lyapunov::{Verdict, MAX_DENSE_DIM};
 
     struct Flow;
     impl DynamicalSystem for Flow {
@@ -411,7 +418,7 @@ mod tests {
     /// defaults, an explicit setting always wins).
     #[test]
     fn explicit_settings_win_whatever_the_order() {
-        let calls: [(&str, Call); 11] = [
+        let calls: [(&str, Call); 13] = [
             ("transient", |b| b.transient(123.0)),
             ("average", |b| b.average(1500.0)),
             ("blocks", |b| b.blocks(7)),
@@ -430,8 +437,18 @@ mod tests {
             ("atol", |b| b.atol(1e-12)),
             ("start_time", |b| b.start_time(2.5)),
             ("preset value", |b| b.preset(Preset::Value)),
+            ("escape_bound", |b| b.escape_bound(50.0)),
+            ("reference_control_only", |b| b.reference_control_only()),
         ];
-        let state = |b: &Lyapunov<Flow>| (b.settings(), b.solver_options(), b.resolve().2, b.t0);
+        let state = |b: &Lyapunov<Flow>| {
+            (
+                b.settings(),
+                b.solver_options(),
+                b.resolve().2,
+                b.t0,
+                b.extras(b.resolve().2).ok(),
+            )
+        };
         for (i, (na, a)) in calls.iter().enumerate() {
             for (nb, b) in &calls[i + 1..] {
                 let ab = b(a(Lyapunov::new(Flow)));
@@ -491,6 +508,24 @@ mod tests {
             .unwrap();
         assert_eq!(e.met_target(), Some(false), "{e}");
         assert!(e.to_string().contains("precision target NOT met"), "{e}");
+        // A damped oscillator (λ1 = −0.25 exactly): the target is met, and said so.
+        struct Damped;
+        impl DynamicalSystem for Damped {
+            fn dim(&self) -> usize {
+                2
+            }
+            fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+                dy[0] = y[1];
+                dy[1] = -0.5 * y[1] - y[0];
+            }
+        }
+        let e = Lyapunov::new(Damped)
+            .preset(Preset::Value)
+            .run(&[1.0, 0.0])
+            .unwrap();
+        assert_eq!(e.met_target(), Some(true), "{e}");
+        assert!((e.lle() + 0.25).abs() < 0.01 * 0.25, "{e}");
+        assert!(!e.to_string().contains("target"), "{e}");
         let e = Lyapunov::new(Flow).average(400.0).run(&[1.0, 0.0]).unwrap();
         assert_eq!(e.met_target(), None);
         assert!(!e.to_string().contains("target"), "{e}");
@@ -623,6 +658,30 @@ mod tests {
                 dy[0] = y[1];
                 dy[1] = -y[0] + 0.0 * (y[0] + 0.5).sqrt();
             }
+        }
+        // `ẋ = √x, ẏ = −y` from (0, 1): the trajectory is fine (√0 = 0), its copy at
+        // x − δ is not, at the very start: named with the system's component, as a copy.
+        struct Edge;
+        impl DynamicalSystem for Edge {
+            fn dim(&self) -> usize {
+                2
+            }
+            fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+                dy[0] = y[0].sqrt();
+                dy[1] = -y[1];
+            }
+        }
+        for m in [Method::Perturbation { delta: 1e-6 }, Method::PAPER] {
+            let e = Lyapunov::new(Edge).method(m).run(&[0.0, 1.0]).unwrap_err();
+            assert!(
+                matches!(e, LyapunovError::RhsNotFinite { t, component: 0, companion: true, .. }
+                    if t == 0.0),
+                "{m}: {e:?}"
+            );
+            assert!(
+                e.to_string().contains("(at a perturbed copy of the state)"),
+                "{e}"
+            );
         }
         let third = 2.0 * std::f64::consts::PI / 3.0;
         for m in [Method::Perturbation { delta: 1e-6 }, Method::PAPER] {
@@ -757,5 +816,38 @@ mod tests {
             "{e}"
         );
         assert!(e.to_string().contains("; estimate so far: λ1 = "), "{e}");
+    }
+
+    /// What would run for days or exhaust memory is refused up front: a map transient of
+    /// more steps than the step budget, a spectrum or a map of a huge dimension.
+    #[test]
+    fn runs_beyond_the_budget_or_the_memory_are_refused() {
+        let e = Lyapunov::new(Flow)
+            .method(Method::PAPER)
+            .transient(1e9)
+            .run(&[1.0, 0.0])
+            .unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("needs more map steps in one stretch than the solver's"),
+            "{e}"
+        );
+        struct Big;
+        impl DynamicalSystem for Big {
+            fn dim(&self) -> usize {
+                MAX_DENSE_DIM + 1
+            }
+            fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+                dy.iter_mut().zip(y).for_each(|(d, v)| *d = -v);
+            }
+        }
+        let x0 = vec![1.0; MAX_DENSE_DIM + 1];
+        for b in [
+            Lyapunov::new(Big).spectrum(),
+            Lyapunov::new(Big).method(Method::PAPER),
+        ] {
+            let e = b.run(&x0).unwrap_err();
+            assert!(e.to_string().contains("MAX_DENSE_DIM = 1000"), "{e}");
+        }
     }
 }

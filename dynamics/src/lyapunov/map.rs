@@ -63,6 +63,9 @@ pub(super) struct AxisMap<'a, S> {
     // RK4 buffers for the 2n + 1 states stored back to back.
     y: Vec<f64>,
     tmp: Vec<f64>,
+    /// Tell a non-finite right-hand side from a diverged trajectory (the builder's runs;
+    /// the oscillator's evaluations say "diverged", as the lanes do).
+    name_rhs: bool,
     k1: Vec<f64>,
     k2: Vec<f64>,
     k3: Vec<f64>,
@@ -92,6 +95,7 @@ impl<'a, S: DynamicalSystem> AxisMap<'a, S> {
             r_diag: vec![0.0; k],
             y: vec![0.0; len],
             tmp: vec![0.0; len],
+            name_rhs: false,
             k1: vec![0.0; len],
             k2: vec![0.0; len],
             k3: vec![0.0; len],
@@ -127,7 +131,14 @@ impl<'a, S: DynamicalSystem> AxisMap<'a, S> {
         self.rk4(t);
         let t_next = self.t0 + (self.steps + 1) as f64 * self.h;
         if !self.y.iter().all(|v| v.is_finite()) {
-            return Err(self.non_finite_cause(t, t_next));
+            return Err(if self.name_rhs {
+                self.non_finite_cause(t, t_next)
+            } else {
+                LyapunovError::Diverged {
+                    t: t_next,
+                    so_far: None,
+                }
+            });
         }
         for j in 0..n {
             let plus = &self.y[(1 + 2 * j) * n..(2 + 2 * j) * n];
@@ -179,7 +190,15 @@ impl<'a, S: DynamicalSystem> AxisMap<'a, S> {
         ];
         let outputs: [&[f64]; 4] = [&self.k1, &self.k2, &self.k3, &self.k4];
         for ((ts, a, previous), k) in stages.into_iter().zip(outputs) {
-            let input_finite = (0..len).all(|i| (start[i] + a * previous[i]).is_finite());
+            // Stage 1's input is the start itself (0·k1 would be NaN where k1 is).
+            let input_finite = (0..len).all(|i| {
+                if a == 0.0 {
+                    start[i]
+                } else {
+                    start[i] + a * previous[i]
+                }
+                .is_finite()
+            });
             if !input_finite {
                 break;
             }
@@ -189,6 +208,7 @@ impl<'a, S: DynamicalSystem> AxisMap<'a, S> {
                     component: i % n,
                     value,
                     companion: i >= n,
+                    tangent: false,
                     so_far: None,
                 };
             }
@@ -284,6 +304,15 @@ pub(super) fn estimate<S: DynamicalSystem>(
     let block_len = s.t_average / s.blocks as f64;
     let transient_steps = steps_of(s.t_transient, h, "t_transient")?;
     let block_steps = steps_of(block_len, h, "t_average / blocks")?;
+    if let Some(budget) = extras.map_step_budget {
+        if transient_steps > budget || block_steps > budget {
+            return Err(LyapunovError::InvalidSetting {
+                name: "t_transient or t_average / blocks",
+                reason: "needs more map steps in one stretch than the solver's max_steps \
+                         (the budget of a stretch): shorten it or raise max_steps",
+            });
+        }
+    }
     let plan = Plan {
         k,
         n,
@@ -308,7 +337,11 @@ pub(super) fn estimate<S: DynamicalSystem>(
             &mut super::lanes::OscillatorMap::new(o, t0, x0, k, delta, h),
             check,
         ),
-        _ => plan.drive(&mut AxisMap::new(sys, t0, x0, k, delta, h), check),
+        _ => {
+            let mut map = AxisMap::new(sys, t0, x0, k, delta, h);
+            map.name_rhs = extras.name_rhs;
+            plan.drive(&mut map, check)
+        }
     }
 }
 

@@ -108,15 +108,19 @@ impl Method {
 /// [`LyapunovSettings::paper`]) or a preset's ([`super::Lyapunov::settings`]). There is no
 /// `Default`, so that the presets' are the library's one set of defaults:
 ///
-/// ```compile_fail
+/// ```compile_fail,E0599
 /// let s = dynamics::lyapunov::LyapunovSettings::default();
 /// ```
 ///
 /// and the estimate functions behind the builder are not public (the builder, with
 /// [`super::Lyapunov::with_settings`] for whole settings, is the one entry):
 ///
-/// ```compile_fail
+/// ```compile_fail,E0603
 /// use dynamics::lyapunov::estimate;
+/// ```
+///
+/// ```compile_fail,E0603
+/// use dynamics::lyapunov::estimate_exponents;
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LyapunovSettings {
@@ -264,7 +268,11 @@ pub enum LyapunovError {
     /// trajectory itself, or of one of its perturbed copies).
     #[error(
         "the right-hand side returned {value} for component {component} at t = {t} (at {}){}",
-        if *companion { "a perturbed copy of the state" } else { "the trajectory's state" },
+        match (*companion, *tangent) {
+            (false, _) => "the trajectory's state",
+            (true, false) => "a perturbed copy of the state",
+            (true, true) => "a tangent column: the Jacobian times the frame",
+        },
         so_far_text(so_far)
     )]
     RhsNotFinite {
@@ -274,8 +282,12 @@ pub enum LyapunovError {
         component: usize,
         /// The value returned.
         value: f64,
-        /// `true` if the state was a perturbed copy rather than the trajectory.
+        /// `true` if the state was a companion (a perturbed copy, or with the tangent
+        /// method a tangent column, whose derivative comes from the Jacobian) rather than
+        /// the trajectory.
         companion: bool,
+        /// The tangent method: a companion's derivative is the Jacobian's doing.
+        tangent: bool,
         /// The estimate from the blocks completed before, if any.
         so_far: Option<Box<LyapunovEstimate>>,
     },
@@ -300,8 +312,8 @@ pub enum LyapunovError {
     /// ([`crate::ode::SolverOptions::max_steps`]).
     #[error(
         "more than {steps} integrator steps in one stretch before t = {t}, at max |y_i| = \
-         {norm:.4e} with a last step of {step:.3e} (a step size that small on a state that \
-         large suggests an orbit escaping or a stiff system){}",
+         {norm:.4e} with a last step of {step:.3e} (if the step is small and |y| large, the \
+         orbit is escaping or the system is stiff){}",
         so_far_text(so_far)
     )]
     StepBudget {
