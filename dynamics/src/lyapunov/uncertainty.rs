@@ -29,9 +29,15 @@ pub struct LyapunovEstimate {
 }
 
 impl LyapunovEstimate {
-    /// Largest exponent.
+    /// Largest exponent (NaN for an estimate without exponents, which the estimators never
+    /// return but a hand-built value may be).
     pub fn lle(&self) -> f64 {
-        self.exponents[0]
+        self.exponents.first().copied().unwrap_or(f64::NAN)
+    }
+
+    /// Standard error of the largest exponent (NaN as for [`LyapunovEstimate::lle`]).
+    fn lle_error(&self) -> f64 {
+        self.uncertainty.first().copied().unwrap_or(f64::NAN)
     }
 
     /// Instability indicator `C = 1` if `λ1 ≥ 0`: the paper's rule, with no tolerance (the
@@ -44,13 +50,13 @@ impl LyapunovEstimate {
     /// of the block estimates ± `t_{(1+level)/2, b−1}` standard errors, `b` blocks. A level
     /// outside the open interval (0, 1) is an error.
     pub fn interval(&self, level: f64) -> Result<(f64, f64), super::LyapunovError> {
-        interval(self.lle(), self.uncertainty[0], self.blocks.len(), level)
+        interval(self.lle(), self.lle_error(), self.blocks.len(), level)
     }
 
     /// The 95 % interval ([`LyapunovEstimate::interval`] at 0.95), the stated uncertainty
     /// of the presets.
     pub fn interval95(&self) -> (f64, f64) {
-        interval95(self.lle(), self.uncertainty[0], self.blocks.len())
+        interval95(self.lle(), self.lle_error(), self.blocks.len())
     }
 
     /// `Some(true)` if the run met its precision target, `Some(false)` if it stopped at its
@@ -64,7 +70,7 @@ impl LyapunovEstimate {
     pub fn verdict(&self) -> Verdict {
         verdict(
             self.lle(),
-            self.uncertainty[0],
+            self.lle_error(),
             self.blocks.len(),
             self.t_averaged,
         )
@@ -231,7 +237,7 @@ impl std::fmt::Display for LyapunovEstimate {
             f,
             "λ1 = {:.6} ± {:.6} (95 % [{lo:.6}, {hi:.6}]) over {} in {} blocks: {}",
             self.lle(),
-            self.uncertainty[0],
+            self.lle_error(),
             self.t_averaged,
             self.blocks.len(),
             self.verdict()
@@ -267,4 +273,28 @@ fn mean_and_error(block_sums: &[f64], k: usize, j: usize, block_len: f64) -> (f6
     }
     let var = est.map(|v| (v - mean).powi(2)).sum::<f64>() / (nb - 1) as f64;
     (mean, (var / nb as f64).sqrt())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A hand-built estimate without exponents (the fields are public) prints and judges
+    /// without a panic.
+    #[test]
+    fn an_empty_estimate_does_not_panic() {
+        let e = LyapunovEstimate {
+            exponents: vec![],
+            uncertainty: vec![],
+            blocks: vec![],
+            t_averaged: 0.0,
+            stats: Stats::default(),
+            averaged_steps: 0,
+            target_met: None,
+        };
+        assert!(e.lle().is_nan());
+        assert_eq!(e.verdict(), Verdict::Undecided);
+        assert!(e.to_string().starts_with("λ1 = NaN"), "{e}");
+        assert_eq!(e.interval95(), (f64::NEG_INFINITY, f64::INFINITY));
+    }
 }
