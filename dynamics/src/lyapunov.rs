@@ -303,6 +303,7 @@ pub(crate) fn estimate_flow<S: DynamicalSystem>(
     let mut averaged_steps = 0;
 
     let max_growth2 = s.max_growth * s.max_growth;
+    let watch_escape = extras.escape.is_some();
     // Advances to `stop`, re-orthonormalising as needed; accumulates ln R into `acc` (when
     // given) and the step count; `escape` bounds max |y_i| of the reference, whose largest
     // value goes into `peak`.
@@ -334,15 +335,18 @@ pub(crate) fn estimate_flow<S: DynamicalSystem>(
                     so_far: None,
                 });
             }
-            let norm = max_abs(&solver.y()[..n]);
-            *peak = peak.max(norm);
-            if norm > escape {
-                return Err(LyapunovError::Escaped {
-                    t: solver.t(),
-                    norm,
-                    bound: escape,
-                    so_far: None,
-                });
+            // Only runs with an escape bound watch max |y_i| (not the studies' evaluations).
+            if watch_escape {
+                let norm = max_abs(&solver.y()[..n]);
+                *peak = peak.max(norm);
+                if norm > escape {
+                    return Err(LyapunovError::Escaped {
+                        t: solver.t(),
+                        norm,
+                        bound: escape,
+                        so_far: None,
+                    });
+                }
             }
             observe(solver);
             since += 1;

@@ -151,12 +151,7 @@ struct Explicit {
 impl<S: DynamicalSystem> Lyapunov<S> {
     /// The estimator of `system` with the [`Preset::Sign`] settings.
     pub fn new(system: S) -> Self {
-        Self {
-            system,
-            base: Base::Preset(Preset::Sign),
-            set: Explicit::default(),
-            t0: 0.0,
-        }
+        Self::from_base(system, Base::Preset(Preset::Sign))
     }
 
     /// The estimator of `system` from whole settings instead of a preset's (for example
@@ -164,9 +159,13 @@ impl<S: DynamicalSystem> Lyapunov<S> {
     /// [`ErrorControl::All`]); explicit calls still win over them. The builder's checks
     /// (escape bound, time scale) and the frame control apply as with a preset.
     pub fn with_settings(system: S, settings: LyapunovSettings, solver: SolverOptions) -> Self {
+        Self::from_base(system, Base::Settings(settings, solver))
+    }
+
+    fn from_base(system: S, base: Base) -> Self {
         Self {
             system,
-            base: Base::Settings(settings, solver),
+            base,
             set: Explicit::default(),
             t0: 0.0,
         }
@@ -338,7 +337,7 @@ impl<S: DynamicalSystem> Lyapunov<S> {
         if let Method::AxisJacobian { .. } = settings.method {
             let extras = FlowExtras {
                 precision: None,
-                ..self.extras(precision)?
+                ..self.extras(precision, &solver)?
             };
             return estimate_exponents(&self.system, self.t0, x0, &settings, &solver, extras);
         }
@@ -346,8 +345,11 @@ impl<S: DynamicalSystem> Lyapunov<S> {
     }
 
     /// The checks and controls the builder adds to the estimators.
-    fn extras(&self, precision: Option<Precision>) -> Result<FlowExtras, LyapunovError> {
-        let max_steps = self.resolve().1.max_steps;
+    fn extras(
+        &self,
+        precision: Option<Precision>,
+        solver: &SolverOptions,
+    ) -> Result<FlowExtras, LyapunovError> {
         let escape = match self.set.escape {
             Some(b) if !(b > 0.0) => {
                 return Err(LyapunovError::InvalidSetting {
@@ -363,7 +365,7 @@ impl<S: DynamicalSystem> Lyapunov<S> {
             precision,
             escape: Some(escape),
             scale_check: true,
-            map_step_budget: Some(max_steps),
+            map_step_budget: Some(solver.max_steps),
             dim_check: true,
             name_rhs: true,
         })
@@ -382,7 +384,7 @@ impl<S: DynamicalSystem> Lyapunov<S> {
         observe: impl FnMut(&Dopri5<Augmented<S>>),
     ) -> Result<LyapunovEstimate, LyapunovError> {
         let (settings, solver, precision) = self.resolve();
-        let extras = self.extras(precision)?;
+        let extras = self.extras(precision, &solver)?;
         estimate_flow(
             self.system,
             self.t0,
@@ -446,7 +448,7 @@ mod tests {
                 b.solver_options(),
                 b.resolve().2,
                 b.t0,
-                b.extras(b.resolve().2).ok(),
+                b.extras(b.resolve().2, &b.solver_options()).ok(),
             )
         };
         for (i, (na, a)) in calls.iter().enumerate() {
