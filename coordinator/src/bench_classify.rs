@@ -16,7 +16,9 @@
 use crate::kriging::{Domain, Kernel, PredictionBuffers};
 use crate::metrics::class_accuracy;
 use crate::problem::Crowding;
-pub use crate::sampling::{misclassified_share, share_points, SHARE_POINTS_PER_DIM};
+pub use crate::sampling::{
+    misclassified_share, misclassified_share_scaled, share_points, SHARE_POINTS_PER_DIM,
+};
 use crate::sampling::{
     testfns::TestFunction, AdaptiveSampler, KdTree, MiVorStats, Sampler, SamplerKind, SamplingError,
 };
@@ -84,7 +86,7 @@ pub struct BenchSampler {
 }
 
 /// The samplers of the benchmark, by their row names.
-pub const SAMPLERS: [BenchSampler; 7] = [
+pub const SAMPLERS: [BenchSampler; 9] = [
     BenchSampler {
         name: "mivor-guided",
         kind: SamplerKind::GuidedMiVor,
@@ -122,6 +124,18 @@ pub const SAMPLERS: [BenchSampler; 7] = [
         kernel: Kernel::Matern32,
     },
     BenchSampler {
+        name: "sur",
+        kind: SamplerKind::Sur,
+        crowding: Crowding::Authors,
+        kernel: Kernel::Matern32,
+    },
+    BenchSampler {
+        name: "sur-balanced",
+        kind: SamplerKind::SurBalanced,
+        crowding: Crowding::Authors,
+        kernel: Kernel::Matern32,
+    },
+    BenchSampler {
         name: "lhs",
         kind: SamplerKind::RandomLhs,
         crowding: Crowding::Authors,
@@ -140,6 +154,14 @@ pub struct Scored {
     pub negative: f64,
     /// Estimated misclassified share.
     pub share: f64,
+    /// The same with the posterior standard deviations scaled by the leave-one-out
+    /// variance calibration `√κ²` ([`crate::kriging::Kriging::loo_variance_ratio`]).
+    pub loo_scaled_share: f64,
+    /// The same with the sign calibration `κ` ([`crate::sampling::sign_calibration`]).
+    pub calibrated_share: f64,
+    /// The true misclassified share: the fraction of reference points whose sign the kriging
+    /// mean gets wrong.
+    pub true_share: f64,
     /// Whether both classes were sampled by then (the stopping rule needs it: a model that
     /// has seen one class is confidently wrong about the other).
     pub both_classes: bool,
@@ -257,6 +279,23 @@ pub fn run_one(
             positive: acc.positive.unwrap_or(f64::NAN),
             negative: acc.negative.unwrap_or(f64::NAN),
             share: misclassified_share(model, share_x)?,
+            loo_scaled_share: misclassified_share_scaled(
+                model,
+                share_x,
+                model.loo_variance_ratio().sqrt(),
+            )?,
+            calibrated_share: misclassified_share_scaled(
+                model,
+                share_x,
+                crate::sampling::sign_calibration(model),
+            )?,
+            true_share: p
+                .reference_y
+                .iter()
+                .zip(&pred)
+                .filter(|(y, m)| (**y >= 0.0) != (**m >= 0.0))
+                .count() as f64
+                / p.reference_y.len().max(1) as f64,
             both_classes: sampler.values().iter().any(|&v| v >= 0.0)
                 && sampler.values().iter().any(|&v| v < 0.0),
         });
@@ -332,9 +371,18 @@ pub fn mean_sd(v: &[f64]) -> (f64, f64) {
 /// estimated misclassified share is below `threshold` (the stopping rule), with the scores
 /// there; the budget's scores if never.
 pub fn stop_point(run: &BenchRun, threshold: f64) -> Option<Scored> {
+    stop_point_by(run, threshold, |s| s.share)
+}
+
+/// [`stop_point`] with the share estimate `share` (e.g. the calibrated one).
+pub fn stop_point_by(
+    run: &BenchRun,
+    threshold: f64,
+    share: impl Fn(&Scored) -> f64,
+) -> Option<Scored> {
     run.curve
         .iter()
-        .find(|s| s.both_classes && s.share < threshold)
+        .find(|s| s.both_classes && share(s) < threshold)
         .or(run.curve.last())
         .copied()
 }

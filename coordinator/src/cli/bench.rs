@@ -6,7 +6,7 @@
 
 use super::{run_err, usage};
 use crate::bench_classify::{
-    mean_sd, run_one, share_points, stop_point, BenchProblem, BenchRun, BenchSampler, Simulator,
+    mean_sd, run_one, share_points, stop_point_by, BenchProblem, BenchRun, BenchSampler, Simulator,
     SAMPLERS,
 };
 use crate::plot::{Band, Convergence, Figure, Labels, Series};
@@ -32,11 +32,12 @@ pub struct BenchArgs {
     )]
     problems: Vec<String>,
     /// Samplers: mivor-guided (the default classification sampler), mivor (the paper's,
-    /// authors' crowding), mivor-spec (literal crowding), u, eff, straddle, lhs.
+    /// authors' crowding), mivor-spec (literal crowding), u, eff, straddle, sur,
+    /// sur-balanced, lhs.
     #[arg(
         long,
         value_delimiter = ',',
-        default_value = "mivor-guided,mivor,mivor-spec,u,eff,straddle,lhs"
+        default_value = "mivor-guided,mivor,mivor-spec,u,eff,straddle,sur,sur-balanced,lhs"
     )]
     samplers: Vec<String>,
     /// Seeds 1..=N of every sampler (identical initial designs across samplers).
@@ -170,14 +171,26 @@ pub(super) fn bench_classify(a: BenchArgs) -> Result<(), CliError> {
     let summary = summarise(&a, &problems, &samplers, &all);
     print!("{summary}");
     let mut csv = String::from(
-        "problem,sampler,seed,n,ap_positive,ap_negative,misclassified_share,study_seconds\n",
+        "problem,sampler,seed,n,ap_positive,ap_negative,misclassified_share,\
+         loo_scaled_share,calibrated_share,true_share,both_classes,study_seconds\n",
     );
     for r in &all {
         for s in &r.curve {
             let _ = writeln!(
                 csv,
-                "{},{},{},{},{},{},{},{}",
-                r.problem, r.sampler, r.seed, s.n, s.positive, s.negative, s.share, r.seconds
+                "{},{},{},{},{},{},{},{},{},{},{},{}",
+                r.problem,
+                r.sampler,
+                r.seed,
+                s.n,
+                s.positive,
+                s.negative,
+                s.share,
+                s.loo_scaled_share,
+                s.calibrated_share,
+                s.true_share,
+                s.both_classes,
+                r.seconds
             );
         }
     }
@@ -257,13 +270,28 @@ fn summarise(
          below the threshold. Mean samples used (budget if never) and a_p(≥0) / a_p(<0) in % \
          there, against the budget's.\n"
     );
-    for b in samplers {
-        header(&mut s, &format!("{} threshold", b.name), problems, false);
+    type Pick = fn(&crate::bench_classify::Scored) -> f64;
+    for (b, (label, pick)) in samplers.iter().flat_map(|b| {
+        [
+            ("", (|c| c.share) as Pick),
+            (", sign-calibrated", |c| c.calibrated_share),
+        ]
+        .map(move |x| (b, x))
+    }) {
+        header(
+            &mut s,
+            &format!("{}{label} threshold", b.name),
+            problems,
+            false,
+        );
         for &t in &a.stop_at {
             let _ = write!(s, "| {t} |");
             for p in problems {
                 let runs = runs_of(all, &p.name, b.name);
-                let stops: Vec<_> = runs.iter().filter_map(|r| stop_point(r, t)).collect();
+                let stops: Vec<_> = runs
+                    .iter()
+                    .filter_map(|r| stop_point_by(r, t, pick))
+                    .collect();
                 let (n, _) = mean_sd(&stops.iter().map(|x| x.n as f64).collect::<Vec<_>>());
                 let (pm, _) =
                     mean_sd(&stops.iter().map(|x| 100.0 * x.positive).collect::<Vec<_>>());
@@ -275,6 +303,45 @@ fn summarise(
         }
         s.push('\n');
     }
+    let _ = writeln!(
+        s,
+        "Calibration of the misclassified-share estimate at the budget: the true share (the \
+         fraction of reference points whose sign the kriging mean gets wrong, mean over seeds, \
+         in %), then the median over seeds of estimated / true, of the estimate with the \
+         leave-one-out variance ratio / true, and of the sign-calibrated estimate / true.\n"
+    );
+    header(&mut s, "sampler", problems, false);
+    for b in samplers {
+        let _ = write!(s, "| {} |", b.name);
+        for p in problems {
+            let runs = runs_of(all, &p.name, b.name);
+            let lasts: Vec<_> = runs.iter().filter_map(|r| r.curve.last()).collect();
+            let (t, _) = mean_sd(
+                &lasts
+                    .iter()
+                    .map(|c| 100.0 * c.true_share)
+                    .collect::<Vec<_>>(),
+            );
+            let median = |f: &dyn Fn(&crate::bench_classify::Scored) -> f64| -> f64 {
+                let mut v: Vec<f64> = lasts
+                    .iter()
+                    .filter(|c| c.true_share > 0.0)
+                    .map(|c| f(c) / c.true_share)
+                    .collect();
+                v.sort_by(f64::total_cmp);
+                v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+            };
+            let _ = write!(
+                s,
+                " {t:.2} % · {:.2} · {:.2} · {:.2} |",
+                median(&|c| c.share),
+                median(&|c| c.loo_scaled_share),
+                median(&|c| c.calibrated_share)
+            );
+        }
+        s.push('\n');
+    }
+    s.push('\n');
     let _ = writeln!(
         s,
         "Kriging length scales (normalised coordinates) through the study: the geometric mean \
@@ -393,5 +460,43 @@ fn curves(
         .save(&a.out.join(format!("{}-{file}", p.name)))
         .map_err(run_err)?;
     }
+    // The share estimates against the true misclassified share, for the first sampler.
+    let Some(b) = samplers.first() else {
+        return Ok(());
+    };
+    let runs = runs_of(all, &p.name, b.name);
+    let Some(first) = runs.first() else {
+        return Ok(());
+    };
+    let n: Vec<usize> = first.curve.iter().map(|c| c.n).collect();
+    type Pick = fn(&crate::bench_classify::Scored) -> f64;
+    let mut series = Vec::new();
+    for (name, pick) in [
+        ("true share", (|c| c.true_share) as Pick),
+        ("estimated share", |c| c.share),
+        ("sign-calibrated estimate", |c| c.calibrated_share),
+    ] {
+        let values: Vec<Vec<f64>> = runs
+            .iter()
+            .filter(|r| r.curve.len() == n.len())
+            .map(|r| r.curve.iter().map(pick).collect())
+            .collect();
+        series.push(Series::from_repeats(name, &n, &values, Band::StdDev(1.0)).map_err(run_err)?);
+    }
+    Convergence {
+        labels: Labels::new(
+            format!(
+                "{}: misclassified share, {}, mean ± sd over {} seeds",
+                p.name, b.name, a.seeds
+            ),
+            "samples",
+            "share of the box",
+        ),
+        series,
+        log_y: true,
+        ..Default::default()
+    }
+    .save(&a.out.join(format!("{}-share", p.name)))
+    .map_err(run_err)?;
     Ok(())
 }

@@ -10,7 +10,8 @@ pub struct RunStudyArgs {
     #[arg(long, default_value = "P1")]
     problem: String,
     /// Sampler: mivor-guided (the default for LLE problems), mivor (the paper's), u, eff,
-    /// straddle (classification); eigf, mepe (regression); tplhd or random (one-shot)
+    /// straddle, sur, sur-balanced (classification; sur: stepwise uncertainty reduction);
+    /// eigf, mepe (regression); tplhd or random (one-shot)
     /// [default: the problem's].
     #[arg(long)]
     sampler: Option<String>,

@@ -26,6 +26,7 @@ pub use config::{
 pub use fit::{length_scale_bounds, FitReport};
 pub use kernel::Kernel;
 pub use likelihood::{concentrated_objective, LikelihoodValue};
+pub(crate) use model::CovarianceFactors;
 pub use model::{Hyperparameters, Kriging, Prediction, PredictionBuffers};
 
 /// What kind of data contained a non-finite number.

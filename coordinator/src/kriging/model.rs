@@ -67,6 +67,22 @@ impl PredictionBuffers {
     }
 }
 
+/// The posterior of a kriging model at a set of points in the form its covariances are
+/// computed from ([`Kriging::covariance_factors`]).
+#[derive(Debug, Clone)]
+pub(crate) struct CovarianceFactors {
+    /// The points (normalised, row-major).
+    pub points: Vec<f64>,
+    /// `L⁻¹ r(u_j)`, one column per point (`n × m`).
+    pub w: DMatrix<f64>,
+    /// `1ᵀR⁻¹ r(u_j) − 1`.
+    pub v: Vec<f64>,
+    /// Kriging mean.
+    pub mean: Vec<f64>,
+    /// Kriging variance.
+    pub var: Vec<f64>,
+}
+
 /// Points per block of the batched prediction.
 const BATCH: usize = 256;
 /// Row block of the triangular product `L⁻¹ R0`, skipping the zero upper triangle.
@@ -405,6 +421,55 @@ impl Kriging {
         Ok(())
     }
 
+    /// The posterior at normalised points `us` (row-major `m × d`) in the pieces from which
+    /// posterior covariances follow without refitting (docs/methods.md §6, SUR):
+    /// `w_j = L⁻¹ r(u_j)` and `v_j = 1ᵀR⁻¹ r(u_j) − 1`, with the mean and variance there. The
+    /// covariance of two points is `k_n(x_i, x_j) = σ̂² (r(x_i, x_j) − w_i·w_j + v_i v_j / s)`
+    /// (ordinary kriging: the constant mean estimated, hyperparameters and `σ̂²` fixed).
+    pub(crate) fn covariance_factors(&self, us: &[f64]) -> CovarianceFactors {
+        let (n, d) = (self.n, self.d);
+        let m = us.len() / d;
+        let linv = self
+            .linv
+            .get_or_init(|| lower_inverse(&self.l, self.cap, n));
+        let mut r = DMatrix::zeros(n, m);
+        for (j, u) in us.chunks_exact(d).enumerate() {
+            let col = &mut r.as_mut_slice()[j * n..(j + 1) * n];
+            for (o, xi) in col.iter_mut().zip(self.x.chunks_exact(d)) {
+                *o = self.kernel.corr(xi, u, &self.q);
+            }
+        }
+        let w = linv * &r;
+        let (mut v, mut mean, mut var) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
+        for j in 0..m {
+            let rj = &r.as_slice()[j * n..(j + 1) * n];
+            let wj = &w.as_slice()[j * n..(j + 1) * n];
+            v[j] = dot(rj, &self.c) - 1.0;
+            let p = self.finish(rj, dot(wj, wj));
+            mean[j] = p.mean;
+            var[j] = p.variance;
+        }
+        CovarianceFactors {
+            points: us.to_vec(),
+            w,
+            v,
+            mean,
+            var,
+        }
+    }
+
+    /// `σ̂²` and `s = 1ᵀR⁻¹1`, the scale and the constant-mean term of the posterior
+    /// covariance.
+    pub(crate) fn covariance_scale(&self) -> (f64, f64) {
+        (self.sigma2, self.s)
+    }
+
+    /// The correlation of two normalised points at the model's length scales.
+    #[inline]
+    pub(crate) fn correlation(&self, u: &[f64], v: &[f64]) -> f64 {
+        self.kernel.corr(u, v, &self.q)
+    }
+
     /// Leave-one-out errors `e_i = y_i − ŷ_{−i}(x_i) = (Qy)_i / Q_ii` in closed form
     /// (Dubrule 1983), `Q = R⁻¹ − R⁻¹11ᵀR⁻¹/(1ᵀR⁻¹1)`, hyperparameters fixed.
     pub fn loo_errors(&self) -> Vec<f64> {
@@ -418,6 +483,47 @@ impl Kriging {
                 let q_ii = dot(col, col) - self.c[i] * self.c[i] / self.s;
                 // Qy = R⁻¹(y − μ̂1) = α.
                 self.alpha[i] / q_ii
+            })
+            .collect()
+    }
+
+    /// The mean squared standardised leave-one-out residual `κ² = mean_i e_i² / s²_{−i}`, with
+    /// `e_i` as in [`Kriging::loo_errors`] and `s²_{−i} = σ̂² / Q_ii` the leave-one-out
+    /// kriging variance (Dubrule 1983): 1 for a model whose variance is calibrated on its
+    /// own samples, above 1 for an over-confident one.
+    pub fn loo_variance_ratio(&self) -> f64 {
+        let n = self.n;
+        if n == 0 || !(self.sigma2 > 0.0) {
+            return 1.0;
+        }
+        let linv = self
+            .linv
+            .get_or_init(|| lower_inverse(&self.l, self.cap, n));
+        let sum: f64 = (0..n)
+            .map(|i| {
+                let col = &linv.as_slice()[i * n + i..(i + 1) * n];
+                let q_ii = dot(col, col) - self.c[i] * self.c[i] / self.s;
+                self.alpha[i] * self.alpha[i] / (q_ii * self.sigma2)
+            })
+            .sum();
+        sum / n as f64
+    }
+
+    /// The leave-one-out predictions at the samples in closed form (Dubrule 1983): mean
+    /// `y_i − e_i` ([`Kriging::loo_errors`]) and variance `σ̂² / Q_ii`, hyperparameters fixed.
+    pub fn loo_predictions(&self) -> Vec<Prediction> {
+        let n = self.n;
+        let linv = self
+            .linv
+            .get_or_init(|| lower_inverse(&self.l, self.cap, n));
+        (0..n)
+            .map(|i| {
+                let col = &linv.as_slice()[i * n + i..(i + 1) * n];
+                let q_ii = dot(col, col) - self.c[i] * self.c[i] / self.s;
+                Prediction {
+                    mean: self.y[i] - self.alpha[i] / q_ii,
+                    variance: (self.sigma2 / q_ii).max(0.0),
+                }
             })
             .collect()
     }
@@ -606,6 +712,32 @@ mod tests {
         let after = inc.predict(&[1.0, 2.0]).unwrap();
         assert_relative_eq!(before.mean, after.mean, max_relative = 1e-12);
         assert_relative_eq!(before.variance, after.variance, max_relative = 1e-10);
+    }
+
+    /// The leave-one-out variance ratio against refits without each sample in turn (same
+    /// hyperparameters; each refit's variance taken relative to its own `σ̂²` and scaled by
+    /// the full model's, as the closed form does).
+    #[test]
+    fn loo_variance_ratio_equals_refits() {
+        let (dom, x, y) = data();
+        let m = model(&x, &y, &dom);
+        let n = y.len();
+        let mut sum = 0.0;
+        for i in 0..n {
+            let xs: Vec<f64> = (0..n)
+                .filter(|&j| j != i)
+                .flat_map(|j| x[2 * j..2 * j + 2].to_vec())
+                .collect();
+            let ys: Vec<f64> = (0..n).filter(|&j| j != i).map(|j| y[j]).collect();
+            let r = model(&xs, &ys, &dom);
+            let p = r.predict(&x[2 * i..2 * i + 2]).unwrap();
+            let v = p.variance / r.process_variance() * m.process_variance();
+            sum += (y[i] - p.mean).powi(2) / v;
+            let closed = m.loo_predictions()[i];
+            assert_relative_eq!(closed.mean, p.mean, epsilon = 1e-9);
+            assert_relative_eq!(closed.variance, v, max_relative = 1e-8);
+        }
+        assert_relative_eq!(m.loo_variance_ratio(), sum / n as f64, max_relative = 1e-8);
     }
 
     #[test]

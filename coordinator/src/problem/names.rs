@@ -124,6 +124,8 @@ mod tests {
             SamplerKind::U,
             SamplerKind::Eff,
             SamplerKind::Straddle,
+            SamplerKind::Sur,
+            SamplerKind::SurBalanced,
             SamplerKind::Eigf,
             SamplerKind::Mepe,
             SamplerKind::Tplhd,

@@ -1,5 +1,5 @@
-//! The adaptive samplers EIGF, MEPE, MiVor (plain and guided) and the contour rules (U, EFF,
-//! straddle) behind
+//! The adaptive samplers EIGF, MEPE, MiVor (plain and guided), the contour rules (U, EFF,
+//! straddle) and SUR behind
 //! one ask/tell object: a TPLHD start,
 //! then one criterion step per proposed point, batched by the kriging believer.
 
@@ -9,10 +9,11 @@ use rand_chacha::ChaCha8Rng;
 use super::contour::{contour_search, ContourRule};
 use super::eigf::{NearestRule, NearestScorer};
 use super::mivor::{Guide, MiVor, MiVorStats};
+use super::sur::{sur_search, INTEGRATION_PER_DIM};
 use super::voronoi::{corners, vertices};
 use super::{
-    check_point, maximise, mepe_alpha, MepeSettings, Sampler, SamplerKind, SamplingError,
-    SearchOutcome, SearchSettings, Surrogate, ValidSamplerConfig,
+    check_point, maximise, mepe_alpha, random_lhs_unit, MepeSettings, Sampler, SamplerKind,
+    SamplingError, SearchOutcome, SearchSettings, Surrogate, ValidSamplerConfig,
 };
 use crate::kriging::Kriging;
 use crate::tplhd::tplhd;
@@ -21,9 +22,21 @@ use crate::tplhd::tplhd;
 #[derive(Debug, Clone)]
 enum Rule {
     Eigf,
-    Mepe { alpha: f64, settings: MepeSettings },
-    MiVor { mivor: MiVor, guided: bool },
+    Mepe {
+        alpha: f64,
+        settings: MepeSettings,
+    },
+    MiVor {
+        mivor: MiVor,
+        guided: bool,
+    },
     Contour(ContourRule),
+    /// SUR over a fixed integration set (normalised, row-major), of the plain or the
+    /// class-balanced misclassification loss.
+    Sur {
+        integration: Vec<f64>,
+        balanced: bool,
+    },
 }
 
 /// EIGF, MEPE or MiVor as an ask/tell sampler (see the [module docs](super)).
@@ -64,6 +77,15 @@ impl AdaptiveSampler {
             SamplerKind::U => Rule::Contour(ContourRule::U),
             SamplerKind::Eff => Rule::Contour(ContourRule::Eff),
             SamplerKind::Straddle => Rule::Contour(ContourRule::Straddle),
+            SamplerKind::Sur | SamplerKind::SurBalanced => {
+                let d = raw.lower.len();
+                // Its own stream, so that the integration set does not shift the search's.
+                let mut rng = ChaCha8Rng::seed_from_u64(raw.seed ^ 0x5352_5F49_4E54_4547);
+                Rule::Sur {
+                    integration: random_lhs_unit(INTEGRATION_PER_DIM * d, d, &mut rng),
+                    balanced: raw.kind == SamplerKind::SurBalanced,
+                }
+            }
             SamplerKind::Tplhd | SamplerKind::RandomLhs => {
                 return Err(SamplingError::WrongKind { kind: raw.kind })
             }
@@ -107,7 +129,7 @@ impl AdaptiveSampler {
         match self.rule {
             Rule::Eigf => Some(NearestRule::Eigf),
             Rule::Mepe { alpha, .. } => Some(NearestRule::Mepe { alpha }),
-            Rule::MiVor { .. } | Rule::Contour(_) => None,
+            Rule::MiVor { .. } | Rule::Contour(_) | Rule::Sur { .. } => None,
         }
     }
 
@@ -126,6 +148,20 @@ impl AdaptiveSampler {
                     false => None,
                 };
                 return Ok(mivor.pick(model, min_sep, &mut self.rng, guide)?.0);
+            }
+            Rule::Sur {
+                integration,
+                balanced,
+            } => {
+                let weights = if *balanced { None } else { Some((1.0, 1.0)) };
+                return Ok(sur_search(
+                    model,
+                    integration,
+                    weights,
+                    self.min_separation,
+                    &mut self.rng,
+                )?
+                .point);
             }
             Rule::Contour(c) => {
                 let c = *c;

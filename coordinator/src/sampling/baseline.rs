@@ -34,7 +34,9 @@ impl OneShotSampler {
             | SamplerKind::GuidedMiVor
             | SamplerKind::U
             | SamplerKind::Eff
-            | SamplerKind::Straddle => return Err(SamplingError::WrongKind { kind: raw.kind }),
+            | SamplerKind::Straddle
+            | SamplerKind::Sur
+            | SamplerKind::SurBalanced => return Err(SamplingError::WrongKind { kind: raw.kind }),
         };
         Ok(Self {
             kind: raw.kind,

@@ -25,6 +25,13 @@ pub enum SamplerKind {
     Eff,
     /// Straddle heuristic (Bryan et al. 2005), classification.
     Straddle,
+    /// Stepwise uncertainty reduction of the integrated misclassification probability (Bect
+    /// et al. 2012), classification.
+    Sur,
+    /// SUR of the class-balanced misclassification loss (each class weighted by the inverse
+    /// of its estimated volume), classification.
+    #[serde(rename = "sur-balanced")]
+    SurBalanced,
     /// One-shot TPLHD of the whole budget.
     Tplhd,
     /// One-shot random Latin hypercube of the whole budget.
@@ -105,6 +112,8 @@ impl SamplerKind {
                 | SamplerKind::U
                 | SamplerKind::Eff
                 | SamplerKind::Straddle
+                | SamplerKind::Sur
+                | SamplerKind::SurBalanced
         )
     }
 }
@@ -271,6 +280,8 @@ impl SamplerConfig {
                 | SamplerKind::U
                 | SamplerKind::Eff
                 | SamplerKind::Straddle
+                | SamplerKind::Sur
+                | SamplerKind::SurBalanced
         );
         if adaptive && !(2..=self.budget).contains(&self.initial) {
             return Err(bad(P::Initial, self.initial as f64));
@@ -381,7 +392,9 @@ impl ValidSamplerConfig {
             | SamplerKind::GuidedMiVor
             | SamplerKind::U
             | SamplerKind::Eff
-            | SamplerKind::Straddle => Box::new(AdaptiveSampler::new(self)?),
+            | SamplerKind::Straddle
+            | SamplerKind::Sur
+            | SamplerKind::SurBalanced => Box::new(AdaptiveSampler::new(self)?),
             SamplerKind::Tplhd | SamplerKind::RandomLhs => Box::new(OneShotSampler::new(self)?),
         })
     }

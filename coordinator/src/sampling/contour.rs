@@ -135,6 +135,16 @@ pub const SHARE_POINTS_PER_DIM: usize = 2000;
 /// the probability, under the kriging posterior, that the true sign differs from the
 /// predicted one, integrated by Monte Carlo.
 pub fn misclassified_share(model: &Kriging, xs: &[f64]) -> Result<f64, SamplingError> {
+    misclassified_share_scaled(model, xs, 1.0)
+}
+
+/// [`misclassified_share`] with every posterior standard deviation multiplied by `scale`
+/// (e.g. [`sign_calibration`]'s `κ`).
+pub fn misclassified_share_scaled(
+    model: &Kriging,
+    xs: &[f64],
+    scale: f64,
+) -> Result<f64, SamplingError> {
     let n = xs.len() / model.dim();
     if n == 0 {
         return Ok(0.0);
@@ -145,7 +155,7 @@ pub fn misclassified_share(model: &Kriging, xs: &[f64]) -> Result<f64, SamplingE
         .iter()
         .zip(&var)
         .map(|(&m, &v)| {
-            let sd = v.max(0.0).sqrt();
+            let sd = v.max(0.0).sqrt() * scale;
             if sd > 0.0 {
                 normal_cdf(-m.abs() / sd)
             } else {
@@ -154,6 +164,50 @@ pub fn misclassified_share(model: &Kriging, xs: &[f64]) -> Result<f64, SamplingE
         })
         .sum();
     Ok(sum / n as f64)
+}
+
+/// The leave-one-out calibration of the wrong-sign probability: the factor `κ` on every
+/// posterior standard deviation for which the leave-one-out predictions at the samples
+/// expect as many wrong signs as they make, `Σ_i Φ(−|μ_{−i}|/(κ σ_{−i})) = #{i: sign μ_{−i} ≠
+/// sign y_i} + 1/2` (the half keeps `κ` finite when no sign is wrong), solved by bisection
+/// in `ln κ` within `[0.1, 10]` (docs/methods.md §6.1, stopping).
+pub fn sign_calibration(model: &Kriging) -> f64 {
+    let loo = model.loo_predictions();
+    let y = model.values();
+    let wrong = loo
+        .iter()
+        .zip(y)
+        .filter(|(p, &y)| (p.mean >= 0.0) != (y >= 0.0))
+        .count() as f64;
+    let target = wrong + 0.5;
+    let expected = |kappa: f64| -> f64 {
+        loo.iter()
+            .map(|p| {
+                let sd = p.variance.max(0.0).sqrt() * kappa;
+                if sd > 0.0 {
+                    normal_cdf(-p.mean.abs() / sd)
+                } else {
+                    0.0
+                }
+            })
+            .sum()
+    };
+    let (mut lo, mut hi) = (0.1_f64.ln(), 10.0_f64.ln());
+    if expected(lo.exp()) >= target {
+        return lo.exp();
+    }
+    if expected(hi.exp()) <= target {
+        return hi.exp();
+    }
+    for _ in 0..50 {
+        let mid = 0.5 * (lo + hi);
+        if expected(mid.exp()) < target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    (0.5 * (lo + hi)).exp()
 }
 
 /// Fixed Monte Carlo points of the share estimate for a box (seeded, so every sampler and
@@ -218,6 +272,61 @@ mod tests {
                 "μ {mean} σ {sd}: {eff} vs {integral}"
             );
         }
+    }
+
+    /// The sign calibration solves its defining equation: at the returned `κ` the
+    /// leave-one-out predictions expect as many wrong signs (plus one half) as they make,
+    /// computed here from refits without each sample (no closed form).
+    #[test]
+    fn sign_calibration_matches_refitted_leave_one_out() {
+        use crate::kriging::{Domain, Hyperparameters, Kernel, Nugget};
+        let dom = Domain::new(&[0.0, 0.0], &[1.0, 1.0]).unwrap();
+        let n = 30;
+        let x: Vec<f64> = (0..n)
+            .flat_map(|k| {
+                [
+                    (k as f64 * 0.754_877_7) % 1.0,
+                    (k as f64 * 0.569_840_3 + 0.1) % 1.0,
+                ]
+            })
+            .collect();
+        let f = |a: f64, b: f64| (7.0 * a).sin() * (5.0 * b).cos() + 0.1;
+        let y: Vec<f64> = x.chunks_exact(2).map(|p| f(p[0], p[1])).collect();
+        let h = Hyperparameters::new(vec![0.3, 0.3]).unwrap();
+        let fit = |x: &[f64], y: &[f64]| {
+            Kriging::with_hyperparameters(
+                &dom,
+                x,
+                y,
+                Kernel::Matern32Radial,
+                &h,
+                Nugget::Fixed(0.0),
+            )
+            .unwrap()
+        };
+        let m = fit(&x, &y);
+        let kappa = sign_calibration(&m);
+        let (mut wrong, mut expected) = (0.0, 0.0);
+        for i in 0..n {
+            let xs: Vec<f64> = (0..n)
+                .filter(|&j| j != i)
+                .flat_map(|j| x[2 * j..2 * j + 2].to_vec())
+                .collect();
+            let ys: Vec<f64> = (0..n).filter(|&j| j != i).map(|j| y[j]).collect();
+            let r = fit(&xs, &ys);
+            let p = r.predict(&x[2 * i..2 * i + 2]).unwrap();
+            let sd = (p.variance / r.process_variance() * m.process_variance()).sqrt();
+            expected += normal_cdf(-p.mean.abs() / (kappa * sd));
+            if (p.mean >= 0.0) != (y[i] >= 0.0) {
+                wrong += 1.0;
+            }
+        }
+        assert!(wrong > 0.0, "the case should have wrong signs");
+        assert!(kappa > 0.1 && kappa < 10.0, "{kappa}");
+        assert!(
+            (expected - (wrong + 0.5)).abs() < 1e-6,
+            "{expected} vs {wrong} + 1/2"
+        );
     }
 
     #[test]

@@ -31,6 +31,7 @@ mod mipt;
 mod mivor;
 mod neighbours;
 mod optimise;
+mod sur;
 mod surrogate;
 pub mod testfns;
 mod voronoi;
@@ -42,8 +43,8 @@ pub use config::{
     SearchSettings, ValidSamplerConfig,
 };
 pub use contour::{
-    contour_criterion, misclassified_share, normal_cdf, share_points, ContourRule,
-    SHARE_POINTS_PER_DIM,
+    contour_criterion, misclassified_share, misclassified_share_scaled, normal_cdf, share_points,
+    sign_calibration, ContourRule, SHARE_POINTS_PER_DIM,
 };
 pub use eigf::eigf_criterion;
 pub use lhs::{random_lhs, random_lhs_unit};
@@ -52,6 +53,7 @@ pub use mipt::mipt_point;
 pub use mivor::{MiVorMove, MiVorStats};
 pub(crate) use neighbours::KdTree;
 pub use optimise::{maximise, SearchOutcome};
+pub use sur::{bivariate_normal_cdf, expected_reduction, INTEGRATION_PER_DIM, SUR_SEARCH};
 pub use surrogate::Surrogate;
 
 use crate::kriging::KrigingError;
