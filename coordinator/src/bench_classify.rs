@@ -287,7 +287,7 @@ pub fn run_one(
             calibrated_share: misclassified_share_scaled(
                 model,
                 share_x,
-                crate::sampling::sign_calibration(model),
+                crate::sampling::sign_calibration_by_volume(model, share_x),
             )?,
             true_share: p
                 .reference_y
@@ -458,11 +458,16 @@ mod tests {
 
     #[test]
     fn contour_rules_trace_the_front_and_mivor_finds_the_small_bump() {
-        // The tanh front (both classes in the initial design): U and straddle trace it to
-        // > 97 % of each class with 60 samples.
+        // The tanh front (both classes in the initial design): U, straddle and both SUR
+        // rows trace it to > 97 % of each class with 60 samples.
         let p = BenchProblem::analytic(&TANH_FRONT, 10, 60).unwrap();
         let pts = share_points(&p.lower, &p.upper);
-        for s in [by_name("u"), by_name("straddle")] {
+        for s in [
+            by_name("u"),
+            by_name("straddle"),
+            by_name("sur"),
+            by_name("sur-balanced"),
+        ] {
             let r = run_one(&p, s, 3, 50, &pts).unwrap();
             let last = r.curve.last().unwrap();
             assert!(

@@ -1,4 +1,5 @@
-//! Acceptance (issue 5, classification; the guided MiVor of issue 12 too): MiVor at a budget of 65 samples (10 initial TPLHD
+//! Acceptance (issue 5, classification; the guided MiVor of issue 12 and SUR of issue 27
+//! too): MiVor at a budget of 65 samples (10 initial TPLHD
 //! points) on two 2-D level-set problems, mean `a_p(y ≥ 0)` and `a_p(y < 0)` over 10 seeds
 //! ≥ 98 %, better than one-shot TPLHD of 65 points; and the batch check: 4 points per
 //! proposal within 1 percentage point of the sequential accuracies.
@@ -94,6 +95,18 @@ fn check(f: &TestFunction) {
     println!(
         "{}: guided MiVor k=1 {:.2} / {:.2}; k=4 sync {:.2} / {:.2}",
         f.name, guided.0, guided.1, guided4.0, guided4.1
+    );
+    // Stepwise uncertainty reduction, sequential and in kriging-believer batches of 4.
+    let sur = mean_accuracy(f, SamplerKind::Sur, Workers::Synchronous(1), false);
+    let sur4 = mean_accuracy(f, SamplerKind::Sur, Workers::Synchronous(4), false);
+    println!(
+        "{}: SUR k=1 {:.2} / {:.2}; k=4 sync {:.2} / {:.2}",
+        f.name, sur.0, sur.1, sur4.0, sur4.1
+    );
+    assert!(sur.0 >= 98.0 && sur.1 >= 98.0, "SUR {sur:?}");
+    assert!(
+        sur4.0 >= sur.0 - 1.0 && sur4.1 >= sur.1 - 1.0,
+        "SUR k=4 {sur4:?} vs k=1 {sur:?}"
     );
     for (label, g) in [("k=1", guided), ("k=4", guided4)] {
         assert!(g.0 >= 98.0 && g.1 >= 98.0, "guided MiVor {label} {g:?}");

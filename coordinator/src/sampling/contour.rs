@@ -172,20 +172,51 @@ pub fn misclassified_share_scaled(
 /// sign y_i} + 1/2` (the half keeps `κ` finite when no sign is wrong), solved by bisection
 /// in `ln κ` within `[0.1, 10]` (docs/methods.md §6.1, stopping).
 pub fn sign_calibration(model: &Kriging) -> f64 {
+    let n = model.n_points();
+    calibrate(model, &vec![1.0; n])
+}
+
+/// [`sign_calibration`] with each sample weighted by the share of the box nearer to it than
+/// to any other sample (its Voronoi cell's volume, counted on the points `xs`, original
+/// coordinates, row-major), so that samples crowded at the boundary by an adaptive design
+/// count for the volume they represent; weights scaled to mean 1.
+pub fn sign_calibration_by_volume(model: &Kriging, xs: &[f64]) -> f64 {
+    let (n, d) = (model.n_points(), model.dim());
+    let tree = KdTree::new(model.normalised_samples(), d);
+    let mut count = vec![0.0; n];
+    let mut u = vec![0.0; d];
+    for x in xs.chunks_exact(d) {
+        model.domain().normalise_into(x, &mut u);
+        count[tree.nearest(&u).0] += 1.0;
+    }
+    let total: f64 = count.iter().sum();
+    if total > 0.0 {
+        count.iter_mut().for_each(|c| *c *= n as f64 / total);
+    } else {
+        count.iter_mut().for_each(|c| *c = 1.0);
+    }
+    calibrate(model, &count)
+}
+
+/// The `κ` of the weighted equation `Σ_i v_i Φ(−|μ_{−i}|/(κ σ_{−i})) = Σ_i v_i wrong_i + 1/2`.
+fn calibrate(model: &Kriging, weights: &[f64]) -> f64 {
     let loo = model.loo_predictions();
     let y = model.values();
-    let wrong = loo
+    let wrong: f64 = loo
         .iter()
         .zip(y)
-        .filter(|(p, &y)| (p.mean >= 0.0) != (y >= 0.0))
-        .count() as f64;
+        .zip(weights)
+        .filter(|((p, &y), _)| (p.mean >= 0.0) != (y >= 0.0))
+        .map(|(_, w)| w)
+        .sum();
     let target = wrong + 0.5;
     let expected = |kappa: f64| -> f64 {
         loo.iter()
-            .map(|p| {
+            .zip(weights)
+            .map(|(p, w)| {
                 let sd = p.variance.max(0.0).sqrt() * kappa;
                 if sd > 0.0 {
-                    normal_cdf(-p.mean.abs() / sd)
+                    w * normal_cdf(-p.mean.abs() / sd)
                 } else {
                     0.0
                 }
@@ -326,6 +357,42 @@ mod tests {
         assert!(
             (expected - (wrong + 0.5)).abs() < 1e-6,
             "{expected} vs {wrong} + 1/2"
+        );
+    }
+
+    /// With samples at the centres of a 5 × 5 grid of cells and the counting points on a
+    /// 50 × 50 grid of cell centres, every sample's cell holds exactly 100 points: the
+    /// volume weights are all 1 and the two calibrations agree exactly; with the counting
+    /// points crowded into one corner they differ.
+    #[test]
+    fn volume_weights_reduce_to_the_plain_calibration_on_equal_cells() {
+        use crate::kriging::{Domain, Hyperparameters, Kernel, Nugget};
+        let dom = Domain::new(&[0.0, 0.0], &[1.0, 1.0]).unwrap();
+        let x: Vec<f64> = (0..25)
+            .flat_map(|k| [0.1 + 0.2 * (k % 5) as f64, 0.1 + 0.2 * (k / 5) as f64])
+            .collect();
+        let y: Vec<f64> = x
+            .chunks_exact(2)
+            .map(|p| (7.0 * p[0]).sin() * (5.0 * p[1]).cos() + 0.1)
+            .collect();
+        let h = Hyperparameters::new(vec![0.3, 0.3]).unwrap();
+        let m = Kriging::with_hyperparameters(
+            &dom,
+            &x,
+            &y,
+            Kernel::Matern32Radial,
+            &h,
+            Nugget::Fixed(0.0),
+        )
+        .unwrap();
+        let pts: Vec<f64> = (0..2500)
+            .flat_map(|k| [0.01 + 0.02 * (k % 50) as f64, 0.01 + 0.02 * (k / 50) as f64])
+            .collect();
+        assert_eq!(sign_calibration_by_volume(&m, &pts), sign_calibration(&m));
+        let corner: Vec<f64> = pts.iter().map(|v| 0.3 * v).collect();
+        assert_ne!(
+            sign_calibration_by_volume(&m, &corner),
+            sign_calibration(&m)
         );
     }
 

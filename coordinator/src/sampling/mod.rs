@@ -44,7 +44,7 @@ pub use config::{
 };
 pub use contour::{
     contour_criterion, misclassified_share, misclassified_share_scaled, normal_cdf, share_points,
-    sign_calibration, ContourRule, SHARE_POINTS_PER_DIM,
+    sign_calibration, sign_calibration_by_volume, ContourRule, SHARE_POINTS_PER_DIM,
 };
 pub use eigf::eigf_criterion;
 pub use lhs::{random_lhs, random_lhs_unit};
