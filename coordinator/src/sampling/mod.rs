@@ -53,7 +53,10 @@ pub use mipt::mipt_point;
 pub use mivor::{MiVorMove, MiVorStats};
 pub(crate) use neighbours::KdTree;
 pub use optimise::{maximise, SearchOutcome};
-pub use sur::{bivariate_normal_cdf, expected_reduction, INTEGRATION_PER_DIM, SUR_SEARCH};
+pub use sur::{
+    bivariate_normal_cdf, expected_reduction, weighted_reduction, INTEGRATION_PER_DIM,
+    MAX_INTEGRATION, PRUNED_SHARE, SUR_SEARCH,
+};
 pub use surrogate::Surrogate;
 
 use crate::kriging::KrigingError;
