@@ -15,7 +15,7 @@ pub enum SamplerKind {
     /// Monte Carlo Voronoi sampling of the boundary `y = 0` (Fuhg & Fau), classification.
     MiVor,
     /// MiVor guided by the kriging posterior (straddle before the first class-1 sample, EFF
-    /// inside the chosen cell and in place of crowded points), the default classification
+    /// inside the chosen cell, U in place of crowded points), the default classification
     /// sampler.
     #[serde(rename = "mivor-guided")]
     GuidedMiVor,
