@@ -86,7 +86,13 @@ pub struct BenchSampler {
 }
 
 /// The samplers of the benchmark, by their row names.
-pub const SAMPLERS: [BenchSampler; 9] = [
+pub const SAMPLERS: [BenchSampler; 10] = [
+    BenchSampler {
+        name: "mivor-guided-u",
+        kind: SamplerKind::GuidedMiVorU,
+        crowding: Crowding::Authors,
+        kernel: Kernel::Matern32,
+    },
     BenchSampler {
         name: "mivor-guided",
         kind: SamplerKind::GuidedMiVor,
@@ -478,7 +484,7 @@ mod tests {
         }
         // The 1.9 % disc that no initial point hits: MiVor's exploration finds it.
         let p = BenchProblem::analytic(&SMALL_BUMP, 10, 60).unwrap();
-        for name in ["mivor", "mivor-guided"] {
+        for name in ["mivor", "mivor-guided", "mivor-guided-u"] {
             let m = run_one(&p, by_name(name), 1, 50, &pts).unwrap();
             assert!(m.curve.last().unwrap().positive > 0.5, "{name}: {m:?}");
         }

@@ -31,13 +31,14 @@ pub struct BenchArgs {
         default_value = "P1,P2,P3,P4,P5,small-bump,two-bumps,tanh-front"
     )]
     problems: Vec<String>,
-    /// Samplers: mivor-guided (the default classification sampler), mivor (the paper's,
+    /// Samplers: mivor-guided-u (the default classification sampler), mivor-guided (its
+    /// version before issue 27: crowded points to EFF), mivor (the paper's,
     /// authors' crowding), mivor-spec (literal crowding), u, eff, straddle, sur,
     /// sur-balanced, lhs.
     #[arg(
         long,
         value_delimiter = ',',
-        default_value = "mivor-guided,mivor,mivor-spec,u,eff,straddle,sur,sur-balanced,lhs"
+        default_value = "mivor-guided-u,mivor-guided,mivor,mivor-spec,u,eff,straddle,sur,sur-balanced,lhs"
     )]
     samplers: Vec<String>,
     /// Seeds 1..=N of every sampler (identical initial designs across samplers).

@@ -374,7 +374,7 @@ fn classification(
             SamplerKind::GuidedMiVor,
             Crowding::Authors,
             "-guided",
-            format!("{name}, guided MiVor (default, radial Matérn 3/2)"),
+            format!("{name}, guided MiVor (radial Matérn 3/2; the default until issue 27)"),
             p0.kernel,
         ),
     ] {

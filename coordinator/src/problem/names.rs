@@ -121,6 +121,7 @@ mod tests {
         for k in [
             SamplerKind::MiVor,
             SamplerKind::GuidedMiVor,
+            SamplerKind::GuidedMiVorU,
             SamplerKind::U,
             SamplerKind::Eff,
             SamplerKind::Straddle,

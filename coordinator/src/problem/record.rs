@@ -348,13 +348,17 @@ mod tests {
     use super::*;
 
     /// The problem record of a journal written before this record type (a P1 study) reads
-    /// back and is written again byte for byte; so are every preset's.
+    /// back (as that time's P1 preset) and is written again byte for byte; so are every
+    /// preset's.
     #[test]
     fn records_are_byte_identical_to_the_previous_format() {
         let fixture = include_str!("../../tests/fixtures/journal-p1-format1.jsonl");
         let start: Value = serde_json::from_str(fixture.lines().next().unwrap()).unwrap();
         let p = problem_from_json(&start["problem"]).unwrap();
-        assert_eq!(p, crate::problem::preset("P1").unwrap());
+        // The preset of that time: issue 27 made `mivor-guided-u` the default sampler.
+        let mut then = crate::problem::preset("P1").unwrap();
+        then.sampler = crate::sampling::SamplerKind::GuidedMiVor;
+        assert_eq!(p, then);
         assert_eq!(
             serde_json::to_string(&problem_to_json(&p)).unwrap(),
             serde_json::to_string(&start["problem"]).unwrap()

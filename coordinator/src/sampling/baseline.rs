@@ -32,6 +32,7 @@ impl OneShotSampler {
             | SamplerKind::Mepe
             | SamplerKind::MiVor
             | SamplerKind::GuidedMiVor
+            | SamplerKind::GuidedMiVorU
             | SamplerKind::U
             | SamplerKind::Eff
             | SamplerKind::Straddle

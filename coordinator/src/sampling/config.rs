@@ -15,10 +15,14 @@ pub enum SamplerKind {
     /// Monte Carlo Voronoi sampling of the boundary `y = 0` (Fuhg & Fau), classification.
     MiVor,
     /// MiVor guided by the kriging posterior (straddle before the first class-1 sample, EFF
-    /// inside the chosen cell, U in place of crowded points), the default classification
-    /// sampler.
+    /// inside the chosen cell and in place of crowded points), the default classification
+    /// sampler until issue 27.
     #[serde(rename = "mivor-guided")]
     GuidedMiVor,
+    /// The guided MiVor with a crowded point sent to the global U maximiser instead of EFF's
+    /// (issue 27), the default classification sampler.
+    #[serde(rename = "mivor-guided-u")]
+    GuidedMiVorU,
     /// The U function of AK-MCS (Echard, Gayton & Lemaire 2011), classification.
     U,
     /// Expected feasibility function (Bichon et al. 2008), classification.
@@ -109,6 +113,7 @@ impl SamplerKind {
             self,
             SamplerKind::MiVor
                 | SamplerKind::GuidedMiVor
+                | SamplerKind::GuidedMiVorU
                 | SamplerKind::U
                 | SamplerKind::Eff
                 | SamplerKind::Straddle
@@ -277,6 +282,7 @@ impl SamplerConfig {
                 | SamplerKind::Mepe
                 | SamplerKind::MiVor
                 | SamplerKind::GuidedMiVor
+                | SamplerKind::GuidedMiVorU
                 | SamplerKind::U
                 | SamplerKind::Eff
                 | SamplerKind::Straddle
@@ -390,6 +396,7 @@ impl ValidSamplerConfig {
             | SamplerKind::Mepe
             | SamplerKind::MiVor
             | SamplerKind::GuidedMiVor
+            | SamplerKind::GuidedMiVorU
             | SamplerKind::U
             | SamplerKind::Eff
             | SamplerKind::Straddle

@@ -9,12 +9,7 @@
 //! - inside the chosen cell, the Monte Carlo point of largest expected feasibility (EFF,
 //!   Bichon et al. 2008) instead of the point nearest to the class-2 neighbour: the kriging's
 //!   estimate of the boundary rather than the Voronoi face;
-//! - a crowded point is replaced by the global maximiser of U (Echard et al. 2011: the
-//!   fewest posterior standard deviations from 0) instead of MIPT.
-//!
-//! (Until issue 27 a crowded point went to the EFF maximiser; U measured better on P1–P4
-//! and level elsewhere, docs/classification-sampling.md. U before the first class-1 sample
-//! too was measured and rejected: it lost the small bump on a seed.)
+//! - a crowded point is replaced by the global EFF maximiser instead of MIPT.
 //!
 //! docs/classification-sampling.md gives the measurements behind each choice.
 
@@ -39,8 +34,8 @@ pub enum MiVorMove {
     Variance,
     /// The exploitation point was crowded (or too close to a sample): MIPT instead.
     Crowded,
-    /// Guided MiVor only: a global contour step (straddle while no class-1 sample exists, U
-    /// in place of a crowded point).
+    /// Guided MiVor only: a global contour step (straddle while no class-1 sample exists,
+    /// EFF in place of a crowded point).
     Guided,
 }
 
@@ -176,7 +171,7 @@ impl MiVor {
         if self.crowded(xs, d, &point, min_separation) {
             if let Some(g) = guide {
                 self.stats.guided += 1;
-                return Ok((g(ContourRule::U, rng)?, MiVorMove::Guided));
+                return Ok((g(ContourRule::Eff, rng)?, MiVorMove::Guided));
             }
             self.stats.crowded += 1;
             if let CrowdingFallback::CellVariance { probability } = self.settings.crowding_fallback
@@ -285,7 +280,7 @@ mod tests {
     }
 
     /// The guided MiVor calls its guide with straddle while no class-1 sample exists and with
-    /// U for a crowded point; its in-cell point maximises EFF over the cell's Monte Carlo
+    /// EFF for a crowded point; its in-cell point maximises EFF over the cell's Monte Carlo
     /// points, where the kriging mean is near 0 (the disc's rim), not at the Voronoi face.
     #[test]
     fn guided_steps_use_the_posterior() {
@@ -313,7 +308,7 @@ mod tests {
         assert_eq!(mv.stats.guided, 1);
         assert_eq!(mv.stats.explore, 0);
         // Both classes, no exploration: boundary steps land near the rim |x - c| = 0.15
-        // (EFF's peak where the mean crosses 0), or the guide takes a crowded step with U.
+        // (EFF's peak where the mean crosses 0), or the guide takes a crowded step with EFF.
         let model = disc_model();
         let mut mv = MiVor::new(MiVorSettings {
             exploration_rate: 0.0,
@@ -328,7 +323,7 @@ mod tests {
                     assert!((r - 0.15).abs() < 0.08, "{p:?} r = {r}");
                 }
                 MiVorMove::Guided => {
-                    assert_eq!(calls.borrow().last(), Some(&ContourRule::U))
+                    assert_eq!(calls.borrow().last(), Some(&ContourRule::Eff))
                 }
                 other => panic!("unexpected move {other:?}"),
             }
