@@ -16,9 +16,7 @@
 use crate::kriging::{Domain, Kernel, PredictionBuffers};
 use crate::metrics::class_accuracy;
 use crate::problem::Crowding;
-pub use crate::sampling::{
-    misclassified_share, misclassified_share_scaled, share_points, SHARE_POINTS_PER_DIM,
-};
+pub use crate::sampling::{misclassified_share, share_of, share_points, SHARE_POINTS_PER_DIM};
 use crate::sampling::{
     testfns::TestFunction, AdaptiveSampler, KdTree, MiVorStats, Sampler, SamplerKind, SamplingError,
 };
@@ -257,6 +255,8 @@ pub fn run_one(
     let mut pred = vec![0.0; p.reference_y.len()];
     let mut var = vec![0.0; p.reference_y.len()];
     let mut buf = PredictionBuffers::new();
+    let n_share = share_x.len() / d;
+    let (mut share_mean, mut share_var) = (vec![0.0; n_share], vec![0.0; n_share]);
     while sampler.samples().len() < p.budget {
         let t = Instant::now();
         let next = sampler.propose(1, &[])?;
@@ -280,21 +280,16 @@ pub fn run_one(
                 needed: p.initial,
             })?;
         length_scales.push(model.hyperparameters().length_scales().to_vec());
+        // One prediction at the share points serves the three estimates.
+        model.predict_batch(share_x, &mut share_mean, &mut share_var, &mut buf)?;
+        let share_at = |scale: f64| share_of(&share_mean, &share_var, scale);
         curve.push(Scored {
             n,
             positive: acc.positive.unwrap_or(f64::NAN),
             negative: acc.negative.unwrap_or(f64::NAN),
-            share: misclassified_share(model, share_x)?,
-            loo_scaled_share: misclassified_share_scaled(
-                model,
-                share_x,
-                model.loo_variance_ratio().sqrt(),
-            )?,
-            calibrated_share: misclassified_share_scaled(
-                model,
-                share_x,
-                crate::sampling::sign_calibration_by_volume(model, share_x),
-            )?,
+            share: share_at(1.0),
+            loo_scaled_share: share_at(model.loo_variance_ratio().sqrt()),
+            calibrated_share: share_at(crate::sampling::sign_calibration_by_volume(model, share_x)),
             true_share: p
                 .reference_y
                 .iter()
@@ -373,14 +368,9 @@ pub fn mean_sd(v: &[f64]) -> (f64, f64) {
     (m, var.sqrt())
 }
 
-/// The first scored sample count at which both classes have been sampled and the
-/// estimated misclassified share is below `threshold` (the stopping rule), with the scores
-/// there; the budget's scores if never.
-pub fn stop_point(run: &BenchRun, threshold: f64) -> Option<Scored> {
-    stop_point_by(run, threshold, |s| s.share)
-}
-
-/// [`stop_point`] with the share estimate `share` (e.g. the calibrated one).
+/// The first scored sample count at which both classes have been sampled and the share
+/// estimate `share` (the plain one for the stopping rule of the studies, or a calibrated
+/// one) is below `threshold`, with the scores there; the budget's scores if never.
 pub fn stop_point_by(
     run: &BenchRun,
     threshold: f64,

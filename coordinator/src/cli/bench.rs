@@ -19,6 +19,9 @@ use std::path::PathBuf;
 use std::time::Instant;
 use worker::cli::CliError;
 
+/// Picks one score of a scored step.
+type Pick = fn(&crate::bench_classify::Scored) -> f64;
+
 /// Arguments of `coordinator bench-classify`.
 #[derive(Debug, Args)]
 pub struct BenchArgs {
@@ -271,7 +274,6 @@ fn summarise(
          below the threshold. Mean samples used (budget if never) and a_p(≥0) / a_p(<0) in % \
          there, against the budget's.\n"
     );
-    type Pick = fn(&crate::bench_classify::Scored) -> f64;
     for (b, (label, pick)) in samplers.iter().flat_map(|b| {
         [
             ("", (|c| c.share) as Pick),
@@ -309,7 +311,8 @@ fn summarise(
         "Calibration of the misclassified-share estimate at the budget: the true share (the \
          fraction of reference points whose sign the kriging mean gets wrong, mean over seeds, \
          in %), then the median over seeds of estimated / true, of the estimate with the \
-         leave-one-out variance ratio / true, and of the sign-calibrated estimate / true.\n"
+         leave-one-out variance ratio / true, and of the sign-calibrated estimate (samples \
+         weighted by their Voronoi volumes) / true.\n"
     );
     header(&mut s, "sampler", problems, false);
     for b in samplers {
@@ -470,7 +473,6 @@ fn curves(
         return Ok(());
     };
     let n: Vec<usize> = first.curve.iter().map(|c| c.n).collect();
-    type Pick = fn(&crate::bench_classify::Scored) -> f64;
     let mut series = Vec::new();
     for (name, pick) in [
         ("true share", (|c| c.true_share) as Pick),

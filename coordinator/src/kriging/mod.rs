@@ -26,6 +26,8 @@ pub use config::{
 pub use fit::{length_scale_bounds, FitReport};
 pub use kernel::Kernel;
 pub use likelihood::{concentrated_objective, LikelihoodValue};
+#[cfg(test)]
+pub(crate) use model::without_sample;
 pub(crate) use model::CovarianceFactors;
 pub use model::{Hyperparameters, Kriging, Prediction, PredictionBuffers};
 

@@ -83,6 +83,19 @@ pub(crate) struct CovarianceFactors {
     pub var: Vec<f64>,
 }
 
+/// The samples `x` (row-major, `x.len() / y.len()` coordinates each) and values `y` without
+/// sample `i`: the data of a leave-one-out refit in the tests.
+#[cfg(test)]
+pub(crate) fn without_sample(x: &[f64], y: &[f64], i: usize) -> (Vec<f64>, Vec<f64>) {
+    let d = x.len() / y.len();
+    let keep = (0..y.len()).filter(|&j| j != i);
+    let xs = keep
+        .clone()
+        .flat_map(|j| x[j * d..(j + 1) * d].iter().copied())
+        .collect();
+    (xs, keep.map(|j| y[j]).collect())
+}
+
 /// Points per block of the batched prediction.
 const BATCH: usize = 256;
 /// Row block of the triangular product `L⁻¹ R0`, skipping the zero upper triangle.
@@ -383,9 +396,7 @@ impl Kriging {
             });
         }
         check_finite(xs, DataKind::Query)?;
-        let linv = self
-            .linv
-            .get_or_init(|| lower_inverse(&self.l, self.cap, n));
+        let linv = self.linv();
         if buf.r0.shape() != (n, BATCH) {
             buf.r0 = DMatrix::zeros(n, BATCH);
             buf.w = DMatrix::zeros(n, BATCH);
@@ -429,15 +440,13 @@ impl Kriging {
     pub(crate) fn covariance_factors(&self, us: &[f64]) -> CovarianceFactors {
         let (n, d) = (self.n, self.d);
         let m = us.len() / d;
-        let linv = self
-            .linv
-            .get_or_init(|| lower_inverse(&self.l, self.cap, n));
+        let linv = self.linv();
         let mut r = DMatrix::zeros(n, m);
-        for (j, u) in us.chunks_exact(d).enumerate() {
-            let col = &mut r.as_mut_slice()[j * n..(j + 1) * n];
-            for (o, xi) in col.iter_mut().zip(self.x.chunks_exact(d)) {
-                *o = self.kernel.corr(xi, u, &self.q);
-            }
+        for (u, col) in us
+            .chunks_exact(d)
+            .zip(r.as_mut_slice().chunks_exact_mut(n.max(1)))
+        {
+            self.correlations(u, col);
         }
         let w = linv * &r;
         let (mut v, mut mean, mut var) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
@@ -470,20 +479,33 @@ impl Kriging {
         self.kernel.corr(u, v, &self.q)
     }
 
-    /// Leave-one-out errors `e_i = y_i − ŷ_{−i}(x_i) = (Qy)_i / Q_ii` in closed form
-    /// (Dubrule 1983), `Q = R⁻¹ − R⁻¹11ᵀR⁻¹/(1ᵀR⁻¹1)`, hyperparameters fixed.
-    pub fn loo_errors(&self) -> Vec<f64> {
+    /// The cached `L⁻¹` (computed on first use after a change).
+    fn linv(&self) -> &DMatrix<f64> {
+        self.linv
+            .get_or_init(|| lower_inverse(&self.l, self.cap, self.n))
+    }
+
+    /// `Q_ii` of every sample, `Q = R⁻¹ − R⁻¹11ᵀR⁻¹/(1ᵀR⁻¹1)`: the leave-one-out
+    /// denominators of [`Kriging::loo_errors`] and [`Kriging::loo_predictions`].
+    fn loo_diagonal(&self) -> Vec<f64> {
         let n = self.n;
-        let linv = self
-            .linv
-            .get_or_init(|| lower_inverse(&self.l, self.cap, n));
+        let linv = self.linv();
         (0..n)
             .map(|i| {
                 let col = &linv.as_slice()[i * n + i..(i + 1) * n];
-                let q_ii = dot(col, col) - self.c[i] * self.c[i] / self.s;
-                // Qy = R⁻¹(y − μ̂1) = α.
-                self.alpha[i] / q_ii
+                dot(col, col) - self.c[i] * self.c[i] / self.s
             })
+            .collect()
+    }
+
+    /// Leave-one-out errors `e_i = y_i − ŷ_{−i}(x_i) = (Qy)_i / Q_ii` in closed form
+    /// (Dubrule 1983), `Q = R⁻¹ − R⁻¹11ᵀR⁻¹/(1ᵀR⁻¹1)`, hyperparameters fixed.
+    pub fn loo_errors(&self) -> Vec<f64> {
+        // Qy = R⁻¹(y − μ̂1) = α.
+        self.loo_diagonal()
+            .iter()
+            .zip(&self.alpha)
+            .map(|(q_ii, a)| a / q_ii)
             .collect()
     }
 
@@ -496,15 +518,11 @@ impl Kriging {
         if n == 0 || !(self.sigma2 > 0.0) {
             return 1.0;
         }
-        let linv = self
-            .linv
-            .get_or_init(|| lower_inverse(&self.l, self.cap, n));
-        let sum: f64 = (0..n)
-            .map(|i| {
-                let col = &linv.as_slice()[i * n + i..(i + 1) * n];
-                let q_ii = dot(col, col) - self.c[i] * self.c[i] / self.s;
-                self.alpha[i] * self.alpha[i] / (q_ii * self.sigma2)
-            })
+        let sum: f64 = self
+            .loo_diagonal()
+            .iter()
+            .zip(&self.alpha)
+            .map(|(q_ii, a)| a * a / (q_ii * self.sigma2))
             .sum();
         sum / n as f64
     }
@@ -512,18 +530,12 @@ impl Kriging {
     /// The leave-one-out predictions at the samples in closed form (Dubrule 1983): mean
     /// `y_i − e_i` ([`Kriging::loo_errors`]) and variance `σ̂² / Q_ii`, hyperparameters fixed.
     pub fn loo_predictions(&self) -> Vec<Prediction> {
-        let n = self.n;
-        let linv = self
-            .linv
-            .get_or_init(|| lower_inverse(&self.l, self.cap, n));
-        (0..n)
-            .map(|i| {
-                let col = &linv.as_slice()[i * n + i..(i + 1) * n];
-                let q_ii = dot(col, col) - self.c[i] * self.c[i] / self.s;
-                Prediction {
-                    mean: self.y[i] - self.alpha[i] / q_ii,
-                    variance: (self.sigma2 / q_ii).max(0.0),
-                }
+        self.loo_diagonal()
+            .iter()
+            .zip(self.y.iter().zip(&self.alpha))
+            .map(|(q_ii, (y, a))| Prediction {
+                mean: y - a / q_ii,
+                variance: (self.sigma2 / q_ii).max(0.0),
             })
             .collect()
     }
@@ -722,20 +734,16 @@ mod tests {
         let (dom, x, y) = data();
         let m = model(&x, &y, &dom);
         let n = y.len();
+        let closed = m.loo_predictions();
         let mut sum = 0.0;
         for i in 0..n {
-            let xs: Vec<f64> = (0..n)
-                .filter(|&j| j != i)
-                .flat_map(|j| x[2 * j..2 * j + 2].to_vec())
-                .collect();
-            let ys: Vec<f64> = (0..n).filter(|&j| j != i).map(|j| y[j]).collect();
+            let (xs, ys) = without_sample(&x, &y, i);
             let r = model(&xs, &ys, &dom);
             let p = r.predict(&x[2 * i..2 * i + 2]).unwrap();
             let v = p.variance / r.process_variance() * m.process_variance();
             sum += (y[i] - p.mean).powi(2) / v;
-            let closed = m.loo_predictions()[i];
-            assert_relative_eq!(closed.mean, p.mean, epsilon = 1e-9);
-            assert_relative_eq!(closed.variance, v, max_relative = 1e-8);
+            assert_relative_eq!(closed[i].mean, p.mean, epsilon = 1e-9);
+            assert_relative_eq!(closed[i].variance, v, max_relative = 1e-8);
         }
         assert_relative_eq!(m.loo_variance_ratio(), sum / n as f64, max_relative = 1e-8);
     }

@@ -26,11 +26,9 @@ enum Rule {
         alpha: f64,
         settings: MepeSettings,
     },
-    /// `crowded_u`: a guided MiVor whose crowded points go to U's maximiser, not EFF's.
     MiVor {
         mivor: MiVor,
         guided: bool,
-        crowded_u: bool,
     },
     Contour(ContourRule),
     /// SUR over a fixed integration set (normalised, row-major), of the plain or the
@@ -71,12 +69,14 @@ impl AdaptiveSampler {
             SamplerKind::MiVor => Rule::MiVor {
                 mivor: MiVor::new(raw.mivor),
                 guided: false,
-                crowded_u: false,
             },
-            SamplerKind::GuidedMiVor | SamplerKind::GuidedMiVorU => Rule::MiVor {
+            SamplerKind::GuidedMiVor => Rule::MiVor {
                 mivor: MiVor::new(raw.mivor),
                 guided: true,
-                crowded_u: raw.kind == SamplerKind::GuidedMiVorU,
+            },
+            SamplerKind::GuidedMiVorU => Rule::MiVor {
+                mivor: MiVor::new(raw.mivor).crowded_by(ContourRule::U),
+                guided: true,
             },
             SamplerKind::U => Rule::Contour(ContourRule::U),
             SamplerKind::Eff => Rule::Contour(ContourRule::Eff),
@@ -142,18 +142,9 @@ impl AdaptiveSampler {
         let rule = match &mut self.rule {
             Rule::Eigf => NearestRule::Eigf,
             Rule::Mepe { alpha, .. } => NearestRule::Mepe { alpha: *alpha },
-            Rule::MiVor {
-                mivor,
-                guided,
-                crowded_u,
-            } => {
-                let (search, min_sep, crowded_u) = (self.search, self.min_separation, *crowded_u);
+            Rule::MiVor { mivor, guided } => {
+                let (search, min_sep) = (self.search, self.min_separation);
                 let mut contour = |rule, rng: &mut ChaCha8Rng| {
-                    // The guide is asked for EFF only in place of a crowded point.
-                    let rule = match rule {
-                        ContourRule::Eff if crowded_u => ContourRule::U,
-                        r => r,
-                    };
                     Ok(contour_search(model, rule, &search, min_sep, rng)?.point)
                 };
                 let guide: Option<&mut Guide<'_, ChaCha8Rng>> = match guided {

@@ -135,35 +135,39 @@ pub const SHARE_POINTS_PER_DIM: usize = 2000;
 /// the probability, under the kriging posterior, that the true sign differs from the
 /// predicted one, integrated by Monte Carlo.
 pub fn misclassified_share(model: &Kriging, xs: &[f64]) -> Result<f64, SamplingError> {
-    misclassified_share_scaled(model, xs, 1.0)
-}
-
-/// [`misclassified_share`] with every posterior standard deviation multiplied by `scale`
-/// (e.g. [`sign_calibration`]'s `κ`).
-pub fn misclassified_share_scaled(
-    model: &Kriging,
-    xs: &[f64],
-    scale: f64,
-) -> Result<f64, SamplingError> {
     let n = xs.len() / model.dim();
     if n == 0 {
         return Ok(0.0);
     }
     let (mut mean, mut var) = (vec![0.0; n], vec![0.0; n]);
     model.predict_batch(xs, &mut mean, &mut var, &mut PredictionBuffers::new())?;
-    let sum: f64 = mean
+    Ok(share_of(&mean, &var, 1.0))
+}
+
+/// `Φ(−|μ|/(scale · σ))` for a posterior of mean `mean` and variance `var`: the probability
+/// that the sign of the mean is wrong, with the standard deviation scaled by `scale`; 0 where
+/// the variance is 0.
+pub fn wrong_sign_probability(mean: f64, var: f64, scale: f64) -> f64 {
+    let sd = var.max(0.0).sqrt() * scale;
+    if sd > 0.0 {
+        normal_cdf(-mean.abs() / sd)
+    } else {
+        0.0
+    }
+}
+
+/// The mean [`wrong_sign_probability`] over predictions (`means`, `variances`): the
+/// misclassified share of the points they were made at; 0 without points.
+pub fn share_of(means: &[f64], variances: &[f64], scale: f64) -> f64 {
+    if means.is_empty() {
+        return 0.0;
+    }
+    let sum: f64 = means
         .iter()
-        .zip(&var)
-        .map(|(&m, &v)| {
-            let sd = v.max(0.0).sqrt() * scale;
-            if sd > 0.0 {
-                normal_cdf(-m.abs() / sd)
-            } else {
-                0.0
-            }
-        })
+        .zip(variances)
+        .map(|(&m, &v)| wrong_sign_probability(m, v, scale))
         .sum();
-    Ok(sum / n as f64)
+    sum / means.len() as f64
 }
 
 /// The leave-one-out calibration of the wrong-sign probability: the factor `κ` on every
@@ -213,14 +217,7 @@ fn calibrate(model: &Kriging, weights: &[f64]) -> f64 {
     let expected = |kappa: f64| -> f64 {
         loo.iter()
             .zip(weights)
-            .map(|(p, w)| {
-                let sd = p.variance.max(0.0).sqrt() * kappa;
-                if sd > 0.0 {
-                    w * normal_cdf(-p.mean.abs() / sd)
-                } else {
-                    0.0
-                }
-            })
+            .map(|(p, w)| w * wrong_sign_probability(p.mean, p.variance, kappa))
             .sum()
     };
     let (mut lo, mut hi) = (0.1_f64.ln(), 10.0_f64.ln());
@@ -339,11 +336,7 @@ mod tests {
         let kappa = sign_calibration(&m);
         let (mut wrong, mut expected) = (0.0, 0.0);
         for i in 0..n {
-            let xs: Vec<f64> = (0..n)
-                .filter(|&j| j != i)
-                .flat_map(|j| x[2 * j..2 * j + 2].to_vec())
-                .collect();
-            let ys: Vec<f64> = (0..n).filter(|&j| j != i).map(|j| y[j]).collect();
+            let (xs, ys) = crate::kriging::without_sample(&x, &y, i);
             let r = fit(&xs, &ys);
             let p = r.predict(&x[2 * i..2 * i + 2]).unwrap();
             let sd = (p.variance / r.process_variance() * m.process_variance()).sqrt();

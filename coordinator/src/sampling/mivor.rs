@@ -9,7 +9,9 @@
 //! - inside the chosen cell, the Monte Carlo point of largest expected feasibility (EFF,
 //!   Bichon et al. 2008) instead of the point nearest to the class-2 neighbour: the kriging's
 //!   estimate of the boundary rather than the Voronoi face;
-//! - a crowded point is replaced by the global EFF maximiser instead of MIPT.
+//! - a crowded point is replaced by the global EFF maximiser instead of MIPT — or, in
+//!   `mivor-guided-u` (the default since issue 27, [`MiVor::crowded_by`]), by the global U
+//!   maximiser.
 //!
 //! docs/classification-sampling.md gives the measurements behind each choice.
 
@@ -64,6 +66,8 @@ pub(crate) type Guide<'a, R> =
 pub(crate) struct MiVor {
     eps: f64,
     settings: MiVorSettings,
+    /// The rule a guided MiVor asks its guide for in place of a crowded point.
+    crowded_rule: ContourRule,
     pub(crate) stats: MiVorStats,
 }
 
@@ -72,7 +76,17 @@ impl MiVor {
         Self {
             eps: settings.exploration_rate,
             settings,
+            crowded_rule: ContourRule::Eff,
             stats: MiVorStats::default(),
+        }
+    }
+
+    /// The same with a guided step of `rule` (instead of EFF) in place of a crowded point:
+    /// `mivor-guided-u` takes U.
+    pub(crate) fn crowded_by(self, rule: ContourRule) -> Self {
+        Self {
+            crowded_rule: rule,
+            ..self
         }
     }
 
@@ -171,7 +185,7 @@ impl MiVor {
         if self.crowded(xs, d, &point, min_separation) {
             if let Some(g) = guide {
                 self.stats.guided += 1;
-                return Ok((g(ContourRule::Eff, rng)?, MiVorMove::Guided));
+                return Ok((g(self.crowded_rule, rng)?, MiVorMove::Guided));
             }
             self.stats.crowded += 1;
             if let CrowdingFallback::CellVariance { probability } = self.settings.crowding_fallback
@@ -330,5 +344,21 @@ mod tests {
         }
         assert!(mv.stats.boundary > 0, "{:?}", mv.stats);
         assert_eq!(mv.stats.explore + mv.stats.crowded + mv.stats.variance, 0);
+        // `mivor-guided-u`: the same steps, the crowded one asked of the guide as U.
+        let mut mu = MiVor::new(MiVorSettings {
+            exploration_rate: 0.0,
+            ..MiVorSettings::default()
+        })
+        .crowded_by(ContourRule::U);
+        calls.borrow_mut().clear();
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        for _ in 0..100 {
+            if mu.stats.guided > 0 {
+                break;
+            }
+            mu.pick(&model, 0.2, &mut rng, Some(&mut guide)).unwrap();
+        }
+        assert_eq!(mu.stats.guided, 1, "{:?}", mu.stats);
+        assert_eq!(*calls.borrow(), [ContourRule::U]);
     }
 }

@@ -25,7 +25,7 @@ use std::sync::OnceLock;
 
 use rand::Rng;
 
-use super::contour::normal_cdf;
+use super::contour::{normal_cdf, wrong_sign_probability};
 use super::neighbours::KdTree;
 use super::{maximise, SamplingError, SearchOutcome, SearchSettings};
 use crate::kriging::{CovarianceFactors, Kriging};
@@ -262,7 +262,9 @@ impl<'m> SurCriterion<'m> {
             .mean
             .iter()
             .zip(&all.var)
-            .map(|(&m, &v)| misclassification(m, v) * if m >= 0.0 { weights.1 } else { weights.0 })
+            .map(|(&m, &v)| {
+                wrong_sign_probability(m, v, 1.0) * if m >= 0.0 { weights.1 } else { weights.0 }
+            })
             .collect();
         let sum: f64 = tau.iter().sum();
         let mut order: Vec<usize> = (0..total).filter(|&j| tau[j] > 0.0).collect();
@@ -279,18 +281,23 @@ impl<'m> SurCriterion<'m> {
             }
             order.truncate(keep);
         }
-        let pts: Vec<f64> = order
-            .iter()
-            .flat_map(|&j| integration[j * d..(j + 1) * d].iter().copied())
-            .collect();
         let kept_sum: f64 = order.iter().map(|&j| tau[j]).sum();
-        let kept = model.covariance_factors(&pts);
-        let (sigma2, _) = model.covariance_scale();
+        // The kept points' columns of the factors already computed for all of them.
+        let kept = CovarianceFactors {
+            points: order
+                .iter()
+                .flat_map(|&j| all.points[j * d..(j + 1) * d].iter().copied())
+                .collect(),
+            w: all.w.select_columns(order.iter()),
+            v: order.iter().map(|&j| all.v[j]).collect(),
+            mean: order.iter().map(|&j| all.mean[j]).collect(),
+            var: order.iter().map(|&j| all.var[j]).collect(),
+        };
         Self {
             model,
             kept,
             total,
-            noise: sigma2 * model.nugget(),
+            noise: model.process_variance() * model.nugget(),
             weights,
             share: if total == 0 { 0.0 } else { sum / total as f64 },
             omitted: if total == 0 {
@@ -309,6 +316,10 @@ impl<'m> SurCriterion<'m> {
     /// The criterion at the normalised points `us` (row-major) into `out`: the expected
     /// reduction of the integrated misclassification probability, as a share of the box.
     pub(crate) fn score(&self, us: &[f64], out: &mut [f64]) {
+        if self.total == 0 {
+            out.fill(0.0);
+            return;
+        }
         let cands = self.model.covariance_factors(us);
         let m = self.kept.mean.len();
         let cross = self.kept.w.tr_mul(&cands.w);
@@ -316,7 +327,7 @@ impl<'m> SurCriterion<'m> {
         let d = self.model.dim();
         for (c, o) in out.iter_mut().enumerate() {
             let sc2 = cands.var[c] + self.noise;
-            if !(sc2 > 0.0) || self.total == 0 {
+            if !(sc2 > 0.0) {
                 *o = 0.0;
                 continue;
             }
@@ -363,16 +374,6 @@ pub(crate) fn balanced_weights(mean: &[f64], var: &[f64]) -> (f64, f64) {
         / mean.len() as f64;
     let pos = pos.clamp(0.01, 0.99);
     (0.5 / pos, 0.5 / (1.0 - pos))
-}
-
-/// `Φ(−|m|/s)`, 0 where the variance is 0.
-fn misclassification(mean: f64, var: f64) -> f64 {
-    let sd = var.max(0.0).sqrt();
-    if sd > 0.0 {
-        normal_cdf(-mean.abs() / sd)
-    } else {
-        0.0
-    }
 }
 
 /// The SUR step on `model`: the maximiser of the criterion over the unit box (random
@@ -505,10 +506,10 @@ mod tests {
                     * normal_cdf(-mm.abs() / s2.sqrt())
                     * h;
             }
-            let want = misclassification(m, var) - e;
+            let want = wrong_sign_probability(m, var, 1.0) - e;
             let got = expected_reduction(m, var, g2);
             assert!((got - want).abs() < 2e-6, "{m} {var} {g2}: {got} vs {want}");
-            assert!(got >= 0.0 && got <= misclassification(m, var));
+            assert!(got >= 0.0 && got <= wrong_sign_probability(m, var, 1.0));
         }
         assert_eq!(expected_reduction(0.3, 0.0, 0.1), 0.0);
         assert_eq!(expected_reduction(0.3, 1.0, 0.0), 0.0);
@@ -547,8 +548,9 @@ mod tests {
             let cands = [0.5, 0.5, 0.15, 0.8, 0.9, 0.1, 0.33, 0.41];
             let sigma2 = model.process_variance();
             for (wp, wn) in [(1.0, 1.0), (3.0, 0.5)] {
-                let loss =
-                    |m: f64, v: f64| misclassification(m, v) * if m >= 0.0 { wn } else { wp };
+                let loss = |m: f64, v: f64| {
+                    wrong_sign_probability(m, v, 1.0) * if m >= 0.0 { wn } else { wp }
+                };
                 let crit = SurCriterion::new(&model, &integ, Some((wp, wn)), false);
                 let mut got = [0.0; 4];
                 crit.score(&cands, &mut got);
