@@ -314,7 +314,7 @@ fn table3(s: &mut String, r: &Reproduction) {
 fn classification(s: &mut String, r: &Reproduction) {
     let _ = writeln!(
         s,
-        "## Classification: the paper's MiVor and the default guided MiVor, a_p(LLE ≥ 0) / a_p(LLE < 0)\n"
+        "## Classification: the paper's MiVor beside the project's samplers, a_p(LLE ≥ 0) / a_p(LLE < 0)\n"
     );
     let _ = writeln!(
         s,

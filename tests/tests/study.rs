@@ -323,6 +323,17 @@ fn paper_reproduction_of_one_part_reports_and_resumes() {
         report.contains("| P1, literal crowding | 5 | 35 | 1 |"),
         "{report}"
     );
+    // The project's samplers beside the paper's: the former default, today's, SUR.
+    for label in [
+        "P1, guided MiVor (radial Matérn 3/2; the default until issue 27)",
+        "P1, guided MiVor with U (radial Matérn 3/2; the default since issue 27)",
+        "P1, SUR, class-balanced (radial Matérn 3/2)",
+    ] {
+        assert!(
+            report.contains(&format!("| {label} | 5 | 35 | 1 |")),
+            "{report}"
+        );
+    }
     assert!(report.contains("## Differences explained"), "{report}");
     assert!(out.join("figures/p1-lle-curve.png").exists());
     let json = std::fs::read_to_string(out.join("reproduction.json")).unwrap();
@@ -352,6 +363,19 @@ fn paper_reproduction_of_one_part_reports_and_resumes() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown part `P9`"));
+    assert!(!bad_out.exists());
+    let o = Command::new(bin("coordinator"))
+        .args([
+            "paper",
+            "--rows",
+            "default,nope",
+            "--out",
+            bad_out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("unknown row `nope`"));
     assert!(!bad_out.exists());
 }
 

@@ -43,6 +43,12 @@ const RESULTS: &str = "reproduction.json";
 /// Parts of the reproduction, in the order they run.
 const PARTS: [&str; 7] = ["table2", "table3", "P1", "P2", "P3", "P4", "P5"];
 
+/// Rows of each classification part, in the order they run: the paper's MiVor with the
+/// authors' and the literal crowding rule (the paper's model, the product Matérn 3/2), the
+/// guided MiVor (the default until issue 27), the default since issue 27 (the guided MiVor
+/// with U for crowded points) and the class-balanced SUR (both with the studies' kernel).
+const ROWS: [&str; 5] = ["paper", "literal", "guided", "default", "sur-balanced"];
+
 /// Arguments of `coordinator paper`.
 #[derive(Debug, Args)]
 pub struct PaperArgs {
@@ -59,6 +65,16 @@ pub struct PaperArgs {
         default_value = "table2,table3,P1,P2,P3,P4,P5"
     )]
     only: Vec<String>,
+    /// Rows of the classification parts, comma-separated: paper (MiVor, the authors'
+    /// crowding rule), literal (MiVor, the method description's rule), guided (the guided
+    /// MiVor, the default until issue 27), default (the default classification sampler,
+    /// mivor-guided-u), sur-balanced (stepwise uncertainty reduction, class-balanced).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "paper,literal,guided,default,sur-balanced"
+    )]
+    rows: Vec<String>,
     /// Only render REPORT.md again from the saved results (reproduction.json) and the
     /// current docs/reproduction-notes.md; runs nothing.
     #[arg(long)]
@@ -108,6 +124,7 @@ pub(super) fn reproduce(a: PaperArgs) -> Result<(), CliError> {
         }
     }
     parts.sort_by_key(|p| PARTS.iter().position(|k| k == p));
+    let rows = selected_rows(&a.rows)?;
     a.run.dispatch_config()?;
     std::fs::create_dir_all(&a.out)
         .map_err(|e| usage(anyhow!("creating {}: {e}", a.out.display())))?;
@@ -117,7 +134,7 @@ pub(super) fn reproduce(a: PaperArgs) -> Result<(), CliError> {
         .unwrap_or_else(crate::reference::default_cache);
     let started = Instant::now();
     let mut rep = Reproduction {
-        command: command_line(&a, &parts),
+        command: command_line(&a, &parts, &rows),
         provenance: provenance(),
         analysis: analysis(),
         ..Reproduction::default()
@@ -127,8 +144,7 @@ pub(super) fn reproduce(a: PaperArgs) -> Result<(), CliError> {
         .map(|&p| match p {
             "table2" => 8 * a.repeats,
             "table3" => 0,
-            // MiVor with both crowding rules and the guided MiVor.
-            _ => 3 * a.repeats,
+            _ => rows.len() * a.repeats,
         })
         .sum::<usize>();
     let mut counter = Counter {
@@ -167,7 +183,7 @@ pub(super) fn reproduce(a: PaperArgs) -> Result<(), CliError> {
                     .collect();
                 rep.table3_seconds = t.elapsed().as_secs_f64();
             }
-            name => classification(name, &a, &cache, &mut rep, &mut counter)?,
+            name => classification(name, &rows, &a, &cache, &mut rep, &mut counter)?,
         }
         write_report(&a.out, &rep)?;
     }
@@ -340,8 +356,82 @@ fn table2(
     Ok(())
 }
 
+/// The rows named in `--rows`, in [`ROWS`]'s order.
+fn selected_rows(names: &[String]) -> Result<Vec<&'static str>, CliError> {
+    let mut rows = Vec::new();
+    for r in names {
+        let row = ROWS
+            .iter()
+            .find(|k| k.eq_ignore_ascii_case(r.trim()))
+            .ok_or_else(|| {
+                usage(anyhow!(
+                    "--rows: unknown row `{r}` (expected some of {})",
+                    ROWS.join(", ")
+                ))
+            })?;
+        if !rows.contains(row) {
+            rows.push(*row);
+        }
+    }
+    if rows.is_empty() {
+        return Err(usage(anyhow!(
+            "--rows: name at least one of {}",
+            ROWS.join(", ")
+        )));
+    }
+    rows.sort_by_key(|r| ROWS.iter().position(|k| k == r));
+    Ok(rows)
+}
+
+/// Sampler, crowding rule, directory suffix, label and kernel of a row of [`ROWS`].
+fn row_setup(
+    row: &str,
+    name: &str,
+    p0: &Problem,
+) -> (SamplerKind, Crowding, &'static str, String, Kernel) {
+    match row {
+        "paper" => (
+            SamplerKind::MiVor,
+            Crowding::Authors,
+            "",
+            name.to_owned(),
+            Kernel::Matern32,
+        ),
+        "literal" => (
+            SamplerKind::MiVor,
+            Crowding::Spec,
+            "-spec",
+            format!("{name}, literal crowding"),
+            Kernel::Matern32,
+        ),
+        "guided" => (
+            SamplerKind::GuidedMiVor,
+            Crowding::Authors,
+            "-guided",
+            format!("{name}, guided MiVor (radial Matérn 3/2; the default until issue 27)"),
+            p0.kernel,
+        ),
+        "default" => (
+            SamplerKind::GuidedMiVorU,
+            Crowding::Authors,
+            "-guided-u",
+            format!("{name}, guided MiVor with U (radial Matérn 3/2; the default since issue 27)"),
+            p0.kernel,
+        ),
+        "sur-balanced" => (
+            SamplerKind::SurBalanced,
+            Crowding::Authors,
+            "-sur-balanced",
+            format!("{name}, SUR, class-balanced (radial Matérn 3/2)"),
+            p0.kernel,
+        ),
+        other => unreachable!("row `{other}` is not in ROWS"),
+    }
+}
+
 fn classification(
     name: &str,
+    rows: &[&str],
     a: &PaperArgs,
     cache: &Path,
     rep: &mut Reproduction,
@@ -350,34 +440,10 @@ fn classification(
     let p0 = preset(name).map_err(usage)?;
     let reference = obtain_reference(&p0, "auto", p0.reference_size, cache, &a.run)?;
     let base = a.out.join("classification").join(name);
-    // The paper's MiVor with the crowding rule of the authors' code (which produced the
-    // paper's figures) and with the literal rule of the method description; beside them the
-    // project's default classification sampler, the guided MiVor.
-    // The paper's rows with its model (the product Matérn 3/2), the guided row with the
-    // studies' defaults.
-    for (kind, crowding, suffix, label, kernel) in [
-        (
-            SamplerKind::MiVor,
-            Crowding::Authors,
-            "",
-            name.to_owned(),
-            Kernel::Matern32,
-        ),
-        (
-            SamplerKind::MiVor,
-            Crowding::Spec,
-            "-spec",
-            format!("{name}, literal crowding"),
-            Kernel::Matern32,
-        ),
-        (
-            SamplerKind::GuidedMiVor,
-            Crowding::Authors,
-            "-guided",
-            format!("{name}, guided MiVor (radial Matérn 3/2; the default until issue 27)"),
-            p0.kernel,
-        ),
-    ] {
+    // The paper's rows with its model (the product Matérn 3/2), the project's samplers with
+    // the studies' defaults.
+    for row in rows {
+        let (kind, crowding, suffix, label, kernel) = row_setup(row, name, &p0);
         let mut p = p0.clone();
         p.kernel = kernel;
         p.sampler = kind;
@@ -557,10 +623,13 @@ fn write_report(out: &Path, rep: &Reproduction) -> Result<(), CliError> {
         .map_err(|e| run_err(anyhow!("{}: {e:#}", path.display())))
 }
 
-fn command_line(a: &PaperArgs, parts: &[&str]) -> String {
+fn command_line(a: &PaperArgs, parts: &[&str], rows: &[&str]) -> String {
     let mut c = format!("coordinator paper --repeats {}", a.repeats);
     if parts.len() < PARTS.len() {
         c.push_str(&format!(" --only {}", parts.join(",")));
+    }
+    if rows.len() < ROWS.len() {
+        c.push_str(&format!(" --rows {}", rows.join(",")));
     }
     c
 }
