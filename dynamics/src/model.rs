@@ -150,31 +150,33 @@ impl Oscillator {
         }
         let e = elementary::exp_lanes(e);
         let mut g = [0.0; LANES];
-        let mut zmax = [0.0; LANES];
-        let mut zba = [0.0; LANES];
-        // 0: α = 0 (relaxing or elastic), 1: α = 1 (plastic), 2: the transition.
-        let mut phase = [0u64; LANES];
         for i in 0..LANES {
             g[i] = p.n0 * (p.mu_k + (p.mu_s - p.mu_k) * e[i]);
-            let zm = g[i] * self.inv_sigma0;
-            zmax[i] = if steady { zm } else { zmax_c };
-            zba[i] = if steady { ratio * zm } else { zba_c };
-            let az = z[i].abs();
-            phase[i] = if vr[i] * z[i] < 0.0 || az <= zba[i] {
-                0
-            } else if az >= zmax[i] {
-                1
-            } else {
-                2
-            };
         }
+        let mut zmax = [zmax_c; LANES];
+        let mut zba = [zba_c; LANES];
+        if steady {
+            for i in 0..LANES {
+                zmax[i] = g[i] * self.inv_sigma0;
+                zba[i] = ratio * zmax[i];
+            }
+        }
+        // α = 0 (relaxing or elastic), α = 1 (plastic) or the transition, decided by
+        // comparisons combined without short-circuits, so that the loop is straight-line
+        // lane arithmetic (the same decisions as `alpha`'s branches, NaN included: a lane
+        // where no comparison holds is in the transition).
         let mut alpha = [0.0; LANES];
-        let mut any = 0u64;
+        let mut transition = [false; LANES];
+        let mut any = false;
         for i in 0..LANES {
-            alpha[i] = if phase[i] == 1 { 1.0 } else { 0.0 };
-            any |= phase[i] & 2;
+            let az = z[i].abs();
+            let relaxed = (vr[i] * z[i] < 0.0) | (az <= zba[i]);
+            let plastic = !relaxed & (az >= zmax[i]);
+            transition[i] = !relaxed & !plastic;
+            alpha[i] = if plastic { 1.0 } else { 0.0 };
+            any |= transition[i];
         }
-        if any != 0 {
+        if any {
             let mut arg = [0.0; LANES];
             for i in 0..LANES {
                 let az = z[i].abs();
@@ -182,7 +184,7 @@ impl Oscillator {
             }
             let s = elementary::sin_lanes(arg);
             for i in 0..LANES {
-                if phase[i] == 2 {
+                if transition[i] {
                     alpha[i] = 0.5 * (s[i] + 1.0);
                 }
             }
