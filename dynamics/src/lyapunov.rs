@@ -568,6 +568,7 @@ fn frame_from_companions(y: &[f64], q: &mut [f64], n: usize, k: usize, tangent: 
 
 /// Modified Gram–Schmidt on the columns of `q` (in place), `r` receives the diagonal of `R`
 /// (positive by construction).
+#[inline(always)]
 fn orthonormalise(
     q: &mut [f64],
     r: &mut [f64],

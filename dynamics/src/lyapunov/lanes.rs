@@ -161,7 +161,9 @@ impl<'a> OscillatorMap<'a> {
             for i in 0..LANES {
                 yc[i] += w * (k1[c][i] + 2.0 * (k2[c][i] + k3[c][i]) + k4[c][i]);
             }
-            for yv in &yc[..7] {
+            // All eight lanes: the spare repeats lane 0's operations, so it is finite
+            // exactly when lane 0 is, and a whole vector's test is cheaper than seven.
+            for yv in yc.iter() {
                 finite &= yv.is_finite();
             }
         }
