@@ -163,12 +163,28 @@ pub struct Scored {
     pub loo_scaled_share: f64,
     /// The same with the sign calibration `κ` ([`crate::sampling::sign_calibration`]).
     pub calibrated_share: f64,
+    /// The cross-validated share: the Voronoi volume of the samples whose leave-one-out
+    /// sign is wrong ([`crate::sampling::cross_validated_share`]).
+    pub cv_share: f64,
     /// The true misclassified share: the fraction of reference points whose sign the kriging
     /// mean gets wrong.
     pub true_share: f64,
     /// Whether both classes were sampled by then (the stopping rule needs it: a model that
     /// has seen one class is confidently wrong about the other).
     pub both_classes: bool,
+}
+
+impl Scored {
+    /// The geometric mean of the sign-calibrated and the cross-validated shares: the first
+    /// (a variance scaled until the leave-one-out signs agree) cannot see a sign change the
+    /// model does not resolve, the second (errors made with one sample fewer) counts such a
+    /// change with its sample's whole cell. Formed on the benchmark's seeds 1–20, where the
+    /// first fell below the true share and the second above it, and checked on seeds 21–40,
+    /// where it held less well (BENCHMARKS.md, issue 27): a measurement, not `--stop-at`'s
+    /// estimate.
+    pub fn combined_share(&self) -> f64 {
+        (self.calibrated_share * self.cv_share).sqrt()
+    }
 }
 
 /// One study of the benchmark.
@@ -290,6 +306,7 @@ pub fn run_one(
             share: share_at(1.0),
             loo_scaled_share: share_at(model.loo_variance_ratio().sqrt()),
             calibrated_share: share_at(crate::sampling::sign_calibration_by_volume(model, share_x)),
+            cv_share: crate::sampling::cross_validated_share(model, share_x),
             true_share: p
                 .reference_y
                 .iter()

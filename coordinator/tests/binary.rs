@@ -26,3 +26,59 @@ fn design_rejects_inverted_bounds() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("lower < upper"));
 }
+
+/// `bench-classify --first-seed`: the seeds run are FIRST.. (a fresh set), every share
+/// estimate is in runs.csv, and a seed of 0 is a usage error.
+#[test]
+fn bench_classify_runs_the_seeds_from_first_seed() {
+    let out = std::env::temp_dir().join(format!("stickslip-bench-seed-{}", std::process::id()));
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_coordinator"))
+        .args([
+            "bench-classify",
+            "--problems",
+            "tanh-front",
+            "--samplers",
+            "u",
+        ])
+        .args([
+            "--seeds",
+            "2",
+            "--first-seed",
+            "7",
+            "--threads",
+            "1",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let csv = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    for column in [
+        "calibrated_share",
+        "cv_share",
+        "combined_share",
+        "true_share",
+    ] {
+        assert!(header.contains(&column), "{header:?}");
+    }
+    let seed = header.iter().position(|&c| c == "seed").unwrap();
+    let mut seeds: Vec<&str> = lines.map(|l| l.split(',').nth(seed).unwrap()).collect();
+    seeds.dedup();
+    assert_eq!(seeds, ["7", "8"]);
+    let _ = std::fs::remove_dir_all(&out);
+    let bad = std::process::Command::new(env!("CARGO_BIN_EXE_coordinator"))
+        .args(["bench-classify", "--first-seed", "0", "--out"])
+        .arg(out.join("never"))
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--first-seed"));
+    assert!(!out.exists(), "a usage error writes nothing");
+}

@@ -44,9 +44,14 @@ pub struct BenchArgs {
         default_value = "mivor-guided-u,mivor-guided,mivor,mivor-spec,u,eff,straddle,sur,sur-balanced,lhs"
     )]
     samplers: Vec<String>,
-    /// Seeds 1..=N of every sampler (identical initial designs across samplers).
+    /// Seeds of every sampler: N of them from --first-seed on (identical initial designs
+    /// across samplers).
     #[arg(long, default_value_t = 20)]
     seeds: u64,
+    /// The first seed: seeds FIRST..FIRST+N (a fresh set to check a finding made on
+    /// 1..=N).
+    #[arg(long, default_value_t = 1)]
+    first_seed: u64,
     /// Score every this many samples (and at the budget).
     #[arg(long, default_value_t = 5)]
     every: usize,
@@ -109,6 +114,9 @@ pub(super) fn bench_classify(a: BenchArgs) -> Result<(), CliError> {
     if a.threads == Some(0) {
         return Err(usage(anyhow!("--threads must be at least 1")));
     }
+    if a.first_seed == 0 || a.first_seed > 1_000_000 {
+        return Err(usage(anyhow!("--first-seed must lie in 1..=1000000")));
+    }
     if a.seeds > 10_000 {
         return Err(usage(anyhow!(
             "--seeds {} exceeds the limit of 10000",
@@ -155,7 +163,7 @@ pub(super) fn bench_classify(a: BenchArgs) -> Result<(), CliError> {
         let pts = share_points(&p.lower, &p.upper);
         let jobs: Vec<(BenchSampler, u64)> = samplers
             .iter()
-            .flat_map(|&s| (1..=a.seeds).map(move |seed| (s, seed)))
+            .flat_map(|&s| (a.first_seed..a.first_seed + a.seeds).map(move |seed| (s, seed)))
             .collect();
         let t = Instant::now();
         let runs = dynamics::parallel::parallel_map(&jobs, threads, |&(s, seed)| {
@@ -176,13 +184,14 @@ pub(super) fn bench_classify(a: BenchArgs) -> Result<(), CliError> {
     print!("{summary}");
     let mut csv = String::from(
         "problem,sampler,seed,n,ap_positive,ap_negative,misclassified_share,\
-         loo_scaled_share,calibrated_share,true_share,both_classes,study_seconds\n",
+         loo_scaled_share,calibrated_share,cv_share,combined_share,true_share,both_classes,\
+         study_seconds\n",
     );
     for r in &all {
         for s in &r.curve {
             let _ = writeln!(
                 csv,
-                "{},{},{},{},{},{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                 r.problem,
                 r.sampler,
                 r.seed,
@@ -192,6 +201,8 @@ pub(super) fn bench_classify(a: BenchArgs) -> Result<(), CliError> {
                 s.share,
                 s.loo_scaled_share,
                 s.calibrated_share,
+                s.cv_share,
+                s.combined_share(),
                 s.true_share,
                 s.both_classes,
                 r.seconds
@@ -278,6 +289,8 @@ fn summarise(
         [
             ("", (|c| c.share) as Pick),
             (", sign-calibrated", |c| c.calibrated_share),
+            (", cross-validated", |c| c.cv_share),
+            (", combined", |c| c.combined_share()),
         ]
         .map(move |x| (b, x))
     }) {
@@ -311,8 +324,10 @@ fn summarise(
         "Calibration of the misclassified-share estimate at the budget: the true share (the \
          fraction of reference points whose sign the kriging mean gets wrong, mean over seeds, \
          in %), then the median over seeds of estimated / true, of the estimate with the \
-         leave-one-out variance ratio / true, and of the sign-calibrated estimate (samples \
-         weighted by their Voronoi volumes) / true.\n"
+         leave-one-out variance ratio / true, of the sign-calibrated estimate (samples \
+         weighted by their Voronoi volumes) / true, , of the cross-validated share (the \
+         Voronoi volume of the samples whose leave-one-out sign is wrong) / true, and of the \
+         combined estimate (the geometric mean of the last two) / true.\n"
     );
     header(&mut s, "sampler", problems, false);
     for b in samplers {
@@ -337,10 +352,12 @@ fn summarise(
             };
             let _ = write!(
                 s,
-                " {t:.2} % · {:.2} · {:.2} · {:.2} |",
+                " {t:.2} % · {:.2} · {:.2} · {:.2} · {:.2} · {:.2} |",
                 median(&|c| c.share),
                 median(&|c| c.loo_scaled_share),
-                median(&|c| c.calibrated_share)
+                median(&|c| c.calibrated_share),
+                median(&|c| c.cv_share),
+                median(&|c| c.combined_share())
             );
         }
         s.push('\n');
@@ -478,6 +495,8 @@ fn curves(
         ("true share", (|c| c.true_share) as Pick),
         ("estimated share", |c| c.share),
         ("sign-calibrated estimate", |c| c.calibrated_share),
+        ("cross-validated share", |c| c.cv_share),
+        ("combined estimate", |c| c.combined_share()),
     ] {
         let values: Vec<Vec<f64>> = runs
             .iter()

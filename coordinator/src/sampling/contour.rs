@@ -185,6 +185,36 @@ pub fn sign_calibration(model: &Kriging) -> f64 {
 /// coordinates, row-major), so that samples crowded at the boundary by an adaptive design
 /// count for the volume they represent; weights scaled to mean 1.
 pub fn sign_calibration_by_volume(model: &Kriging, xs: &[f64]) -> f64 {
+    calibrate(model, &voronoi_weights(model, xs))
+}
+
+/// The cross-validated misclassified share: the share of the box (counted on the points
+/// `xs`, original coordinates, row-major) nearer to a sample whose sign the leave-one-out
+/// prediction gets wrong than to any other sample, `Σ_i v_i [sign μ_{−i} ≠ sign y_i] / Σ_i
+/// v_i` with `v_i` the Voronoi volumes of [`sign_calibration_by_volume`]. It estimates the
+/// error rate from the errors the model makes rather than from its posterior variance, so
+/// that a sign change the model cannot resolve (a speckle around one sample) counts with
+/// the volume that sample stands for (docs/methods.md §6.1, stopping).
+pub fn cross_validated_share(model: &Kriging, xs: &[f64]) -> f64 {
+    let w = voronoi_weights(model, xs);
+    let total: f64 = w.iter().sum();
+    if !(total > 0.0) {
+        return 0.0;
+    }
+    let loo = model.loo_predictions();
+    let wrong: f64 = loo
+        .iter()
+        .zip(model.values())
+        .zip(&w)
+        .filter(|((p, &y), _)| (p.mean >= 0.0) != (y >= 0.0))
+        .map(|(_, w)| w)
+        .sum();
+    wrong / total
+}
+
+/// Each sample's share of the points `xs` nearest to it (its Voronoi cell's volume),
+/// scaled to mean 1; all 1 without points.
+fn voronoi_weights(model: &Kriging, xs: &[f64]) -> Vec<f64> {
     let (n, d) = (model.n_points(), model.dim());
     let tree = KdTree::new(model.normalised_samples(), d);
     let mut count = vec![0.0; n];
@@ -199,7 +229,7 @@ pub fn sign_calibration_by_volume(model: &Kriging, xs: &[f64]) -> f64 {
     } else {
         count.iter_mut().for_each(|c| *c = 1.0);
     }
-    calibrate(model, &count)
+    count
 }
 
 /// The `κ` of the weighted equation `Σ_i v_i Φ(−|μ_{−i}|/(κ σ_{−i})) = Σ_i v_i wrong_i + 1/2`.
@@ -387,6 +417,64 @@ mod tests {
             sign_calibration_by_volume(&m, &corner),
             sign_calibration(&m)
         );
+    }
+
+    /// The cross-validated share on equal cells (a 5 × 5 grid of samples, counting points on
+    /// the 50 × 50 grid of cell centres: each sample stands for 1/25 of the box) is the
+    /// count of samples whose sign a refit without them gets wrong, over 25; with every
+    /// counting point in one sample's cell it is 1 or 0 as that sample's sign is wrong.
+    #[test]
+    fn cross_validated_share_counts_refitted_wrong_signs_by_volume() {
+        use crate::kriging::{Domain, Hyperparameters, Kernel, Nugget};
+        let dom = Domain::new(&[0.0, 0.0], &[1.0, 1.0]).unwrap();
+        let x: Vec<f64> = (0..25)
+            .flat_map(|k| [0.1 + 0.2 * (k % 5) as f64, 0.1 + 0.2 * (k / 5) as f64])
+            .collect();
+        let y: Vec<f64> = x
+            .chunks_exact(2)
+            .map(|p| (7.0 * p[0]).sin() * (5.0 * p[1]).cos() + 0.1)
+            .collect();
+        let h = Hyperparameters::new(vec![0.3, 0.3]).unwrap();
+        let fit = |x: &[f64], y: &[f64]| {
+            Kriging::with_hyperparameters(
+                &dom,
+                x,
+                y,
+                Kernel::Matern32Radial,
+                &h,
+                Nugget::Fixed(0.0),
+            )
+            .unwrap()
+        };
+        let m = fit(&x, &y);
+        let wrong: Vec<bool> = (0..25)
+            .map(|i| {
+                let (xs, ys) = crate::kriging::without_sample(&x, &y, i);
+                let p = fit(&xs, &ys).predict(&x[2 * i..2 * i + 2]).unwrap();
+                (p.mean >= 0.0) != (y[i] >= 0.0)
+            })
+            .collect();
+        let count = wrong.iter().filter(|&&w| w).count();
+        assert!(
+            count > 0 && count < 25,
+            "the case should have some wrong signs"
+        );
+        let pts: Vec<f64> = (0..2500)
+            .flat_map(|k| [0.01 + 0.02 * (k % 50) as f64, 0.01 + 0.02 * (k / 50) as f64])
+            .collect();
+        let share = cross_validated_share(&m, &pts);
+        assert!(
+            (share - count as f64 / 25.0).abs() < 1e-12,
+            "{share} vs {count}/25"
+        );
+        for i in [
+            wrong.iter().position(|&w| w).unwrap(),
+            wrong.iter().position(|&w| !w).unwrap(),
+        ] {
+            let near: Vec<f64> = (0..10).flat_map(|_| [x[2 * i], x[2 * i + 1]]).collect();
+            let expected = if wrong[i] { 1.0 } else { 0.0 };
+            assert_eq!(cross_validated_share(&m, &near), expected, "sample {i}");
+        }
     }
 
     #[test]

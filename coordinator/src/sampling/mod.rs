@@ -43,8 +43,9 @@ pub use config::{
     SearchSettings, ValidSamplerConfig,
 };
 pub use contour::{
-    contour_criterion, misclassified_share, normal_cdf, share_of, share_points, sign_calibration,
-    sign_calibration_by_volume, wrong_sign_probability, ContourRule, SHARE_POINTS_PER_DIM,
+    contour_criterion, cross_validated_share, misclassified_share, normal_cdf, share_of,
+    share_points, sign_calibration, sign_calibration_by_volume, wrong_sign_probability,
+    ContourRule, SHARE_POINTS_PER_DIM,
 };
 pub use eigf::eigf_criterion;
 pub use lhs::{random_lhs, random_lhs_unit};
