@@ -2,8 +2,9 @@
 # Reproduces the paper's results (docs/methods.md §8) with one command: Table 2 (P0 with TPLHD 20 and
 # 60, EIGF 60 with the default and a coarse search, MEPE 60), Table 3 (kriging, SVR, RBF
 # network and MLP on 20-200 one-shot TPLHD samples, plus the MLP trained MATLAB's way) and
-# MiVor on P1-P5 at the paper's budgets with the literal and the authors' crowding rule, every
-# study repeated (default 20 seeds, as the paper averages). Scores use the reference sets
+# the classification rows on P1-P5 at the paper's budgets (MiVor with the authors' and the
+# literal crowding rule, the guided MiVor, the default mivor-guided-u and the class-balanced
+# SUR), every study repeated (default 20 seeds, as the paper averages). Scores use the reference sets
 # shipped in data/reference. The analysis of the differences (docs/reproduction-notes.md)
 # is appended; after editing it, `coordinator paper --render-only` re-renders the report.
 # Writes ${OUT:-results/paper}/REPORT.md (our figures beside the paper's, verdicts, timings,

@@ -296,7 +296,7 @@ pub fn run_one(
                 needed: p.initial,
             })?;
         length_scales.push(model.hyperparameters().length_scales().to_vec());
-        // One prediction at the share points serves the three estimates.
+        // One prediction at the share points serves the three variance-based estimates.
         model.predict_batch(share_x, &mut share_mean, &mut share_var, &mut buf)?;
         let share_at = |scale: f64| share_of(&share_mean, &share_var, scale);
         curve.push(Scored {

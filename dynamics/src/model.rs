@@ -300,6 +300,71 @@ mod tests {
     }
 
     #[test]
+    fn rhs_lanes_equal_rhs_at_the_boundaries_of_alpha() {
+        // |z| exactly at z_ba and at z_max with V_R ≠ 0 (both signs of z and of V_R),
+        // z = −0 and a NaN state, for both conventions: the lanes' comparisons must take
+        // the scalar branches' side at every boundary.
+        let mut constant = RawParams::default();
+        constant
+            .set(ParamName::ZMax, 0.002)
+            .set(ParamName::ZBa, 0.0015);
+        for o in [
+            Oscillator::new(Params::default()),
+            Oscillator::new(constant.check().unwrap()),
+        ] {
+            let p = *o.params();
+            // V_R as the right-hand side computes it from ẋ, so that the bounds below are
+            // exactly the ones it compares with.
+            let (xd_pos, xd_neg) = (p.v0 - 0.05, p.v0 + 0.05);
+            let (vr_pos, vr_neg) = (p.v0 - xd_pos, p.v0 - xd_neg);
+            assert!(vr_pos > 0.0 && vr_neg < 0.0);
+            let bounds = |vr: f64| match p.z {
+                ZConvention::SteadyState { ratio } => {
+                    let z_max = o.stribeck(vr) * o.inv_sigma0;
+                    (ratio * z_max, z_max)
+                }
+                ZConvention::Constant { z_max, z_ba } => (z_ba, z_max),
+            };
+            let (ba_pos, max_pos) = bounds(vr_pos);
+            let (ba_neg, max_neg) = bounds(vr_neg);
+            let ys = [
+                [0.1, xd_pos, ba_pos],
+                [0.1, xd_neg, -ba_neg],
+                [0.1, xd_pos, max_pos],
+                [-0.1, xd_neg, -max_neg],
+                [0.1, xd_pos, -max_pos],
+                [0.2, xd_pos, -0.0],
+                [0.3, xd_pos, 0.5 * (ba_pos + max_pos)],
+                [0.0, xd_pos, f64::NAN],
+            ];
+            let lanes: [Lanes; 3] = std::array::from_fn(|c| std::array::from_fn(|i| ys[i][c]));
+            let t = 1.3;
+            let f = o.forcing_lanes([t; LANES]);
+            let mut dy = [[0.0; LANES]; 3];
+            o.rhs_lanes(f[0], [&lanes[0], &lanes[1], &lanes[2]], &mut dy);
+            for (i, y) in ys.iter().enumerate() {
+                let mut one = [0.0; 3];
+                o.rhs(t, y, &mut one);
+                for c in 0..3 {
+                    if one[c].is_nan() {
+                        assert!(dy[c][i].is_nan(), "state {i} component {c}");
+                    } else {
+                        assert_eq!(
+                            one[c].to_bits(),
+                            dy[c][i].to_bits(),
+                            "state {i} component {c}"
+                        );
+                    }
+                }
+            }
+            // The boundary states are what they claim: α's branches on either side.
+            assert_eq!(o.alpha(ba_pos, vr_pos, o.stribeck(vr_pos)), 0.0);
+            assert_eq!(o.alpha(max_pos, vr_pos, o.stribeck(vr_pos)), 1.0);
+            assert_eq!(o.alpha(-max_neg, vr_neg, o.stribeck(vr_neg)), 1.0);
+        }
+    }
+
+    #[test]
     fn stribeck_limits() {
         let o = Oscillator::new(Params::default());
         assert_relative_eq!(o.stribeck(0.0), 0.3, max_relative = 1e-15);

@@ -356,6 +356,64 @@ fn paper_reproduction_of_one_part_reports_and_resumes() {
     );
     assert!(rerendered.contains("rendered"), "{rerendered}");
 
+    // Some rows into the directory of all five would rewrite its report with those alone:
+    // refused, naming what it would drop, and nothing changes.
+    let saved = std::fs::read_to_string(out.join("reproduction.json")).unwrap();
+    let o = Command::new(bin("coordinator"))
+        .args([
+            "paper",
+            "--only",
+            "P1",
+            "--rows",
+            "default",
+            "--repeats",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("would drop") && e.contains("`P1, literal crowding`"),
+        "{e}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("reproduction.json")).unwrap(),
+        saved
+    );
+    // In a directory of its own the row runs, with the pictures of its own studies.
+    let part = study.path("part");
+    let err = wait_ok(
+        coordinator(
+            &study,
+            &[
+                "paper",
+                "--only",
+                "P1",
+                "--rows",
+                "default,",
+                "--repeats",
+                "1",
+                "--out",
+                part.to_str().unwrap(),
+            ],
+        )
+        .spawn()
+        .unwrap(),
+        Duration::from_secs(240),
+    );
+    assert!(err.contains("35 evaluated now"), "{err}");
+    let report = std::fs::read_to_string(part.join("REPORT.md")).unwrap();
+    assert!(
+        report.contains("| P1, guided MiVor with U (radial Matérn 3/2; the default since issue 27) | 5 | 35 | 1 |"),
+        "{report}"
+    );
+    assert!(!report.contains("| P1 | 5 | 35 | 1 |"), "{report}");
+    assert!(report.contains("guided MiVor with U samples"), "{report}");
+    assert!(part.join("figures/p1-lle-curve.png").exists());
+
     let bad_out = study.path("bad");
     let o = Command::new(bin("coordinator"))
         .args(["paper", "--only", "P9", "--out", bad_out.to_str().unwrap()])

@@ -48,8 +48,8 @@ pub struct BenchArgs {
     /// across samplers).
     #[arg(long, default_value_t = 20)]
     seeds: u64,
-    /// The first seed: seeds FIRST..FIRST+N (a fresh set to check a finding made on
-    /// 1..=N).
+    /// The first seed: seeds FIRST, …, FIRST+N−1 (a fresh set to check a finding made on
+    /// 1, …, N).
     #[arg(long, default_value_t = 1)]
     first_seed: u64,
     /// Score every this many samples (and at the budget).
@@ -259,8 +259,11 @@ fn summarise(
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "a_p(≥0) / a_p(<0) in % at the budget, mean ± sd over {} seeds; wall time per study (s)\n",
-        a.seeds
+        "a_p(≥0) / a_p(<0) in % at the budget, mean ± sd over {} seeds ({}–{}); wall time per \
+         study (s)\n",
+        a.seeds,
+        a.first_seed,
+        a.first_seed + a.seeds - 1
     );
     header(&mut s, "sampler", problems, true);
     for b in samplers {
@@ -325,7 +328,7 @@ fn summarise(
          fraction of reference points whose sign the kriging mean gets wrong, mean over seeds, \
          in %), then the median over seeds of estimated / true, of the estimate with the \
          leave-one-out variance ratio / true, of the sign-calibrated estimate (samples \
-         weighted by their Voronoi volumes) / true, , of the cross-validated share (the \
+         weighted by their Voronoi volumes) / true, of the cross-validated share (the \
          Voronoi volume of the samples whose leave-one-out sign is wrong) / true, and of the \
          combined estimate (the geometric mean of the last two) / true.\n"
     );

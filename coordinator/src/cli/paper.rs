@@ -46,7 +46,8 @@ const PARTS: [&str; 7] = ["table2", "table3", "P1", "P2", "P3", "P4", "P5"];
 /// Rows of each classification part, in the order they run: the paper's MiVor with the
 /// authors' and the literal crowding rule (the paper's model, the product Matérn 3/2), the
 /// guided MiVor (the default until issue 27), the default since issue 27 (the guided MiVor
-/// with U for crowded points) and the class-balanced SUR (both with the studies' kernel).
+/// with U for crowded points) and the class-balanced SUR (these three with the studies'
+/// kernel).
 const ROWS: [&str; 5] = ["paper", "literal", "guided", "default", "sur-balanced"];
 
 /// Arguments of `coordinator paper`.
@@ -58,7 +59,9 @@ pub struct PaperArgs {
     /// Repetitions of every study (seeds 1, 2, …); the paper averages 20.
     #[arg(long, default_value_t = 20)]
     repeats: usize,
-    /// Parts to run, comma-separated: table2, table3, P1, P2, P3, P4, P5.
+    /// Parts to run, comma-separated: table2, table3, P1, P2, P3, P4, P5. A run of some
+    /// parts or rows writes a report of those alone, so it is refused where --out holds
+    /// results of others.
     #[arg(
         long,
         value_delimiter = ',',
@@ -125,6 +128,9 @@ pub(super) fn reproduce(a: PaperArgs) -> Result<(), CliError> {
     }
     parts.sort_by_key(|p| PARTS.iter().position(|k| k == p));
     let rows = selected_rows(&a.rows)?;
+    if parts.len() < PARTS.len() || rows.len() < ROWS.len() {
+        refuse_to_drop_results(&a.out, &parts, &rows)?;
+    }
     a.run.dispatch_config()?;
     std::fs::create_dir_all(&a.out)
         .map_err(|e| usage(anyhow!("creating {}: {e}", a.out.display())))?;
@@ -359,7 +365,7 @@ fn table2(
 /// The rows named in `--rows`, in [`ROWS`]'s order.
 fn selected_rows(names: &[String]) -> Result<Vec<&'static str>, CliError> {
     let mut rows = Vec::new();
-    for r in names {
+    for r in names.iter().filter(|r| !r.trim().is_empty()) {
         let row = ROWS
             .iter()
             .find(|k| k.eq_ignore_ascii_case(r.trim()))
@@ -381,6 +387,65 @@ fn selected_rows(names: &[String]) -> Result<Vec<&'static str>, CliError> {
     }
     rows.sort_by_key(|r| ROWS.iter().position(|k| k == r));
     Ok(rows)
+}
+
+/// A run of some parts or rows writes `reproduction.json` and `REPORT.md` with only those:
+/// refuses (a usage error, before anything is written) when `out` already holds results
+/// that such a run would drop — Table 2, Table 3 or classification rows it does not
+/// produce —, naming them.
+fn refuse_to_drop_results(out: &Path, parts: &[&str], rows: &[&str]) -> Result<(), CliError> {
+    let path = out.join(RESULTS);
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(usage(anyhow!("{}: {e}", path.display()))),
+    };
+    let old: Reproduction = serde_json::from_str(&text).map_err(|e| {
+        usage(anyhow!(
+            "{}: {e} (a run of some parts or rows would replace it; move it away first)",
+            path.display()
+        ))
+    })?;
+    let mut produced = Vec::new();
+    for &part in parts.iter().filter(|p| p.starts_with('P')) {
+        let p0 = preset(part).map_err(usage)?;
+        produced.extend(rows.iter().map(|r| row_setup(r, part, &p0).3));
+    }
+    let mut dropped = Vec::new();
+    if !old.table2.is_empty() && !parts.contains(&"table2") {
+        dropped.push("Table 2".to_owned());
+    }
+    if !old.table3.is_empty() && !parts.contains(&"table3") {
+        dropped.push("Table 3".to_owned());
+    }
+    dropped.extend(
+        old.classification
+            .iter()
+            .filter(|c| !produced.contains(&c.problem))
+            .map(|c| format!("`{}`", c.problem)),
+    );
+    if dropped.is_empty() {
+        return Ok(());
+    }
+    Err(usage(anyhow!(
+        "{} holds results this run would drop ({}): a run of some parts or rows rewrites \
+         reproduction.json and REPORT.md with only those. Run every part and row into it \
+         (finished studies are replayed from their journals) or give another --out",
+        out.display(),
+        dropped.join(", ")
+    )))
+}
+
+/// The sampler of a row of [`ROWS`] as the figure captions name it.
+fn row_sampler(row: &str) -> &'static str {
+    match row {
+        "paper" => "MiVor",
+        "literal" => "MiVor (literal crowding)",
+        "guided" => "guided MiVor",
+        "default" => "guided MiVor with U",
+        "sur-balanced" => "class-balanced SUR",
+        other => unreachable!("row `{other}` is not in ROWS"),
+    }
 }
 
 /// Sampler, crowding rule, directory suffix, label and kernel of a row of [`ROWS`].
@@ -439,7 +504,6 @@ fn classification(
 ) -> Result<(), CliError> {
     let p0 = preset(name).map_err(usage)?;
     let reference = obtain_reference(&p0, "auto", p0.reference_size, cache, &a.run)?;
-    let base = a.out.join("classification").join(name);
     // The paper's rows with its model (the product Matérn 3/2), the project's samplers with
     // the studies' defaults.
     for row in rows {
@@ -475,25 +539,43 @@ fn classification(
             seconds: t.elapsed().as_secs_f64(),
         });
     }
-    let dir = base.join("rep-01");
-    let p = p0;
+    // The pictures of seed 1 of the first row run (the paper's MiVor in a full run).
+    let Some(&first) = rows.first() else {
+        return Ok(());
+    };
+    let suffix = row_setup(first, name, &p0).2;
+    let dir = a
+        .out
+        .join("classification")
+        .join(format!("{name}{suffix}"))
+        .join("rep-01");
+    let sampler = row_sampler(first);
     let lower = name.to_ascii_lowercase();
-    let files: &[(&str, &str)] = match p.vary.len() {
-        1 => &[("lle-curve", "LLE, kriging mean and MiVor samples")],
-        2 => &[
+    let files: Vec<(&str, String)> = match p0.vary.len() {
+        1 => vec![(
+            "lle-curve",
+            format!("LLE, kriging mean and {sampler} samples"),
+        )],
+        2 => vec![
             (
                 "reference-classification",
-                "reference classification (red chaotic, grey regular)",
+                "reference classification (red chaotic, grey regular)".to_owned(),
             ),
-            ("samples", "MiVor samples (seed 1), coloured by order"),
+            (
+                "samples",
+                format!("{sampler} samples (seed 1), coloured by order"),
+            ),
             (
                 "metamodel-classification",
-                "kriging classification after MiVor",
+                format!("kriging classification after {sampler}"),
             ),
         ],
-        _ => &[("convergence", "a_p against the number of samples (seed 1)")],
+        _ => vec![(
+            "convergence",
+            format!("a_p against the number of samples ({sampler}, seed 1)"),
+        )],
     };
-    for (file, caption) in files {
+    for (file, caption) in &files {
         let caption = format!("{name}: {caption}");
         figure(
             &a.out,
@@ -676,7 +758,72 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
 
 #[cfg(test)]
 mod tests {
-    use super::civil_from_days;
+    use super::{civil_from_days, refuse_to_drop_results, RESULTS};
+    use crate::paper::{ClassRow, RegressionRow, Reproduction};
+
+    /// The message of a usage error (exit code 2); panics on any other error.
+    fn usage_message(e: worker::cli::CliError) -> String {
+        match e {
+            worker::cli::CliError::Usage(e) => format!("{e:#}"),
+            other => panic!("exit code {}, not a usage error", other.exit_code()),
+        }
+    }
+
+    #[test]
+    fn a_partial_run_refuses_to_drop_saved_results() {
+        let dir = std::env::temp_dir().join(format!("paper-guard-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        // Nothing saved yet: any selection may run.
+        assert!(refuse_to_drop_results(&dir, &["P1"], &["default"]).is_ok());
+        let class = |problem: &str| ClassRow {
+            problem: problem.into(),
+            start: 5,
+            budget: 35,
+            positive: None,
+            negative: None,
+            reference: (0, 0),
+            paper: None,
+            seconds: 0.0,
+        };
+        let mut rep = Reproduction {
+            classification: vec![class("P1")],
+            ..Reproduction::default()
+        };
+        let save = |rep: &Reproduction| {
+            std::fs::write(dir.join(RESULTS), serde_json::to_string(rep).unwrap()).unwrap()
+        };
+        save(&rep);
+        // The same selection again (a resumed partial run) drops nothing.
+        assert!(refuse_to_drop_results(&dir, &["P1"], &["paper"]).is_ok());
+        let e = refuse_to_drop_results(&dir, &["P1"], &["default"])
+            .map_err(usage_message)
+            .unwrap_err();
+        assert!(e.contains("`P1`") && e.contains("another --out"), "{e}");
+        let e = refuse_to_drop_results(&dir, &["P2"], &["paper"])
+            .map_err(usage_message)
+            .unwrap_err();
+        assert!(e.contains("`P1`"), "{e}");
+        rep.table2.push(RegressionRow {
+            label: "TPLHD".into(),
+            samples: 20,
+            mae: None,
+            rmae: None,
+            rmse: None,
+            r2: None,
+            seconds: 0.0,
+            paper: None,
+        });
+        save(&rep);
+        let e = refuse_to_drop_results(&dir, &["P1"], &["paper"])
+            .map_err(usage_message)
+            .unwrap_err();
+        assert!(e.contains("Table 2") && !e.contains("`P1`"), "{e}");
+        assert!(refuse_to_drop_results(&dir, &["table2", "P1"], &["paper"]).is_ok());
+        // Unreadable results are not overwritten either.
+        std::fs::write(dir.join(RESULTS), "{ not json").unwrap();
+        assert!(refuse_to_drop_results(&dir, &["P1"], &["paper"]).is_err());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn dates() {

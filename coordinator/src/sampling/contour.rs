@@ -202,14 +202,20 @@ pub fn cross_validated_share(model: &Kriging, xs: &[f64]) -> f64 {
         return 0.0;
     }
     let loo = model.loo_predictions();
-    let wrong: f64 = loo
+    let wrong = loo
         .iter()
         .zip(model.values())
         .zip(&w)
-        .filter(|((p, &y), _)| (p.mean >= 0.0) != (y >= 0.0))
-        .map(|(_, w)| w)
-        .sum();
+        .filter(|((p, &y), _)| loo_sign_wrong(p.mean, y))
+        .fold(0.0, |sum, (_, w)| sum + w);
     wrong / total
+}
+
+/// Whether a leave-one-out mean gets the sign of the sample's value wrong (`≥ 0` is the
+/// positive class); a non-finite mean (a degenerate leave-one-out system) counts as wrong,
+/// not as the negative class.
+fn loo_sign_wrong(mean: f64, y: f64) -> bool {
+    !mean.is_finite() || (mean >= 0.0) != (y >= 0.0)
 }
 
 /// Each sample's share of the points `xs` nearest to it (its Voronoi cell's volume),
@@ -236,13 +242,12 @@ fn voronoi_weights(model: &Kriging, xs: &[f64]) -> Vec<f64> {
 fn calibrate(model: &Kriging, weights: &[f64]) -> f64 {
     let loo = model.loo_predictions();
     let y = model.values();
-    let wrong: f64 = loo
+    let wrong = loo
         .iter()
         .zip(y)
         .zip(weights)
-        .filter(|((p, &y), _)| (p.mean >= 0.0) != (y >= 0.0))
-        .map(|(_, w)| w)
-        .sum();
+        .filter(|((p, &y), _)| loo_sign_wrong(p.mean, y))
+        .fold(0.0, |sum, (_, w)| sum + w);
     let target = wrong + 0.5;
     let expected = |kappa: f64| -> f64 {
         loo.iter()
@@ -472,9 +477,26 @@ mod tests {
             wrong.iter().position(|&w| !w).unwrap(),
         ] {
             let near: Vec<f64> = (0..10).flat_map(|_| [x[2 * i], x[2 * i + 1]]).collect();
-            let expected = if wrong[i] { 1.0 } else { 0.0 };
-            assert_eq!(cross_validated_share(&m, &near), expected, "sample {i}");
+            let expected: f64 = if wrong[i] { 1.0 } else { 0.0 };
+            // Bits, so that a share of −0 (an empty sum) fails too.
+            assert_eq!(
+                cross_validated_share(&m, &near).to_bits(),
+                expected.to_bits(),
+                "sample {i}"
+            );
         }
+        // Unequal volumes: 3 of the 4 counting points next to a wrong sample, 1 next to a
+        // right one.
+        let (bad, good) = (
+            wrong.iter().position(|&w| w).unwrap(),
+            wrong.iter().position(|&w| !w).unwrap(),
+        );
+        let mixed: Vec<f64> = [bad, bad, bad, good]
+            .iter()
+            .flat_map(|&i| [x[2 * i], x[2 * i + 1]])
+            .collect();
+        let share = cross_validated_share(&m, &mixed);
+        assert!((share - 0.75).abs() < 1e-12, "{share}");
     }
 
     #[test]
