@@ -280,15 +280,24 @@ mod tests {
             Oscillator::new(Params::default()),
             Oscillator::new(constant.check().unwrap()),
         ] {
-            let lanes: [Lanes; 3] = std::array::from_fn(|c| std::array::from_fn(|i| ys[i][c]));
-            let t = 3.7;
-            let f = o.forcing_lanes([t; LANES]);
-            let mut dy = [[0.0; LANES]; 3];
-            o.rhs_lanes(f[0], [&lanes[0], &lanes[1], &lanes[2]], &mut dy);
-            for (i, y) in ys.iter().enumerate() {
-                let mut one = [0.0; 3];
-                o.rhs(t, y, &mut one);
-                for c in 0..3 {
+            assert_lanes_match_rhs(&o, &ys, 3.7);
+        }
+    }
+
+    /// `rhs_lanes` on the states `ys` at time `t` equals `rhs` state by state, bit for bit
+    /// (a NaN where `rhs` gives a NaN).
+    fn assert_lanes_match_rhs(o: &Oscillator, ys: &[[f64; 3]; LANES], t: f64) {
+        let lanes: [Lanes; 3] = std::array::from_fn(|c| std::array::from_fn(|i| ys[i][c]));
+        let f = o.forcing_lanes([t; LANES]);
+        let mut dy = [[0.0; LANES]; 3];
+        o.rhs_lanes(f[0], [&lanes[0], &lanes[1], &lanes[2]], &mut dy);
+        for (i, y) in ys.iter().enumerate() {
+            let mut one = [0.0; 3];
+            o.rhs(t, y, &mut one);
+            for c in 0..3 {
+                if one[c].is_nan() {
+                    assert!(dy[c][i].is_nan(), "state {i} component {c}");
+                } else {
                     assert_eq!(
                         one[c].to_bits(),
                         dy[c][i].to_bits(),
@@ -337,26 +346,7 @@ mod tests {
                 [0.3, xd_pos, 0.5 * (ba_pos + max_pos)],
                 [0.0, xd_pos, f64::NAN],
             ];
-            let lanes: [Lanes; 3] = std::array::from_fn(|c| std::array::from_fn(|i| ys[i][c]));
-            let t = 1.3;
-            let f = o.forcing_lanes([t; LANES]);
-            let mut dy = [[0.0; LANES]; 3];
-            o.rhs_lanes(f[0], [&lanes[0], &lanes[1], &lanes[2]], &mut dy);
-            for (i, y) in ys.iter().enumerate() {
-                let mut one = [0.0; 3];
-                o.rhs(t, y, &mut one);
-                for c in 0..3 {
-                    if one[c].is_nan() {
-                        assert!(dy[c][i].is_nan(), "state {i} component {c}");
-                    } else {
-                        assert_eq!(
-                            one[c].to_bits(),
-                            dy[c][i].to_bits(),
-                            "state {i} component {c}"
-                        );
-                    }
-                }
-            }
+            assert_lanes_match_rhs(&o, &ys, 1.3);
             // The boundary states are what they claim: α's branches on either side.
             assert_eq!(o.alpha(ba_pos, vr_pos, o.stribeck(vr_pos)), 0.0);
             assert_eq!(o.alpha(max_pos, vr_pos, o.stribeck(vr_pos)), 1.0);

@@ -3,9 +3,9 @@
 
 use std::collections::HashMap;
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
-use stickslip_tests::{bin, coordinator, kill_children_at_progress, signal, wait_until, Study};
+use stickslip_tests::{coordinator, kill_children_at_progress, run, signal, wait_until, Study};
 
 const PROBLEM: &str = r#"
 name = "T2"
@@ -359,8 +359,9 @@ fn paper_reproduction_of_one_part_reports_and_resumes() {
     // Some rows into the directory of all five would rewrite its report with those alone:
     // refused, naming what it would drop, and nothing changes.
     let saved = std::fs::read_to_string(out.join("reproduction.json")).unwrap();
-    let o = Command::new(bin("coordinator"))
-        .args([
+    let o = run(
+        "coordinator",
+        &[
             "paper",
             "--only",
             "P1",
@@ -370,9 +371,8 @@ fn paper_reproduction_of_one_part_reports_and_resumes() {
             "1",
             "--out",
             out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+        ],
+    );
     assert_eq!(o.status.code(), Some(2));
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(
@@ -415,23 +415,23 @@ fn paper_reproduction_of_one_part_reports_and_resumes() {
     assert!(part.join("figures/p1-lle-curve.png").exists());
 
     let bad_out = study.path("bad");
-    let o = Command::new(bin("coordinator"))
-        .args(["paper", "--only", "P9", "--out", bad_out.to_str().unwrap()])
-        .output()
-        .unwrap();
+    let o = run(
+        "coordinator",
+        &["paper", "--only", "P9", "--out", bad_out.to_str().unwrap()],
+    );
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown part `P9`"));
     assert!(!bad_out.exists());
-    let o = Command::new(bin("coordinator"))
-        .args([
+    let o = run(
+        "coordinator",
+        &[
             "paper",
             "--rows",
             "default,nope",
             "--out",
             bad_out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+        ],
+    );
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown row `nope`"));
     assert!(!bad_out.exists());

@@ -111,23 +111,8 @@ pub(super) fn reproduce(a: PaperArgs) -> Result<(), CliError> {
     if a.repeats == 0 {
         return Err(usage(anyhow!("--repeats must be at least 1")));
     }
-    let mut parts = Vec::new();
-    for p in &a.only {
-        let part = PARTS
-            .iter()
-            .find(|k| k.eq_ignore_ascii_case(p.trim()))
-            .ok_or_else(|| {
-                usage(anyhow!(
-                    "--only: unknown part `{p}` (expected some of {})",
-                    PARTS.join(", ")
-                ))
-            })?;
-        if !parts.contains(part) {
-            parts.push(*part);
-        }
-    }
-    parts.sort_by_key(|p| PARTS.iter().position(|k| k == p));
-    let rows = selected_rows(&a.rows)?;
+    let parts = selected(&a.only, &PARTS, "--only", "part")?;
+    let rows = selected(&a.rows, &ROWS, "--rows", "row")?;
     if parts.len() < PARTS.len() || rows.len() < ROWS.len() {
         refuse_to_drop_results(&a.out, &parts, &rows)?;
     }
@@ -362,31 +347,38 @@ fn table2(
     Ok(())
 }
 
-/// The rows named in `--rows`, in [`ROWS`]'s order.
-fn selected_rows(names: &[String]) -> Result<Vec<&'static str>, CliError> {
-    let mut rows = Vec::new();
-    for r in names.iter().filter(|r| !r.trim().is_empty()) {
-        let row = ROWS
+/// The names of `known` given in `names` (the values of `flag`, each a `what`), matched
+/// without regard to case, once each, in `known`'s order; empty items are skipped, an
+/// unknown name or none at all is a usage error.
+fn selected(
+    names: &[String],
+    known: &[&'static str],
+    flag: &str,
+    what: &str,
+) -> Result<Vec<&'static str>, CliError> {
+    let mut picked = Vec::new();
+    for n in names.iter().filter(|n| !n.trim().is_empty()) {
+        let name = known
             .iter()
-            .find(|k| k.eq_ignore_ascii_case(r.trim()))
+            .find(|k| k.eq_ignore_ascii_case(n.trim()))
             .ok_or_else(|| {
                 usage(anyhow!(
-                    "--rows: unknown row `{r}` (expected some of {})",
-                    ROWS.join(", ")
+                    "{flag}: unknown {what} `{n}` (expected some of {})",
+                    known.join(", ")
                 ))
             })?;
-        if !rows.contains(row) {
-            rows.push(*row);
+        if !picked.contains(name) {
+            picked.push(*name);
         }
     }
-    if rows.is_empty() {
+    if picked.is_empty() {
         return Err(usage(anyhow!(
-            "--rows: name at least one of {}",
-            ROWS.join(", ")
+            "{flag}: name at least one of {}",
+            known.join(", ")
         )));
     }
-    rows.sort_by_key(|r| ROWS.iter().position(|k| k == r));
-    Ok(rows)
+    picked.sort_by_key(|p| known.iter().position(|k| k == p));
+    Ok(picked)
 }
 
 /// A run of some parts or rows writes `reproduction.json` and `REPORT.md` with only those:
@@ -409,7 +401,7 @@ fn refuse_to_drop_results(out: &Path, parts: &[&str], rows: &[&str]) -> Result<(
     let mut produced = Vec::new();
     for &part in parts.iter().filter(|p| p.starts_with('P')) {
         let p0 = preset(part).map_err(usage)?;
-        produced.extend(rows.iter().map(|r| row_setup(r, part, &p0).3));
+        produced.extend(rows.iter().map(|r| row_setup(r, part, &p0).label));
     }
     let mut dropped = Vec::new();
     if !old.table2.is_empty() && !parts.contains(&"table2") {
@@ -436,61 +428,79 @@ fn refuse_to_drop_results(out: &Path, parts: &[&str], rows: &[&str]) -> Result<(
     )))
 }
 
-/// The sampler of a row of [`ROWS`] as the figure captions name it.
-fn row_sampler(row: &str) -> &'static str {
-    match row {
-        "paper" => "MiVor",
-        "literal" => "MiVor (literal crowding)",
-        "guided" => "guided MiVor",
-        "default" => "guided MiVor with U",
-        "sur-balanced" => "class-balanced SUR",
-        other => unreachable!("row `{other}` is not in ROWS"),
+/// How a row of [`ROWS`] runs and is labelled.
+struct RowSetup {
+    kind: SamplerKind,
+    crowding: Crowding,
+    kernel: Kernel,
+    /// Suffix of the studies' directory after the problem's name.
+    suffix: &'static str,
+    /// The row's label in the report.
+    label: String,
+    /// The sampler as the figure captions name it.
+    sampler: &'static str,
+}
+
+impl RowSetup {
+    /// The directory of the row's studies of problem `name` under `out`.
+    fn studies(&self, out: &Path, name: &str) -> PathBuf {
+        out.join("classification")
+            .join(format!("{name}{}", self.suffix))
     }
 }
 
-/// Sampler, crowding rule, directory suffix, label and kernel of a row of [`ROWS`].
-fn row_setup(
-    row: &str,
-    name: &str,
-    p0: &Problem,
-) -> (SamplerKind, Crowding, &'static str, String, Kernel) {
-    match row {
+/// The setup of row `row` of [`ROWS`] for problem `name` (preset `p0`).
+fn row_setup(row: &str, name: &str, p0: &Problem) -> RowSetup {
+    let (kind, crowding, kernel, suffix, label, sampler) = match row {
         "paper" => (
             SamplerKind::MiVor,
             Crowding::Authors,
+            Kernel::Matern32,
             "",
             name.to_owned(),
-            Kernel::Matern32,
+            "MiVor",
         ),
         "literal" => (
             SamplerKind::MiVor,
             Crowding::Spec,
+            Kernel::Matern32,
             "-spec",
             format!("{name}, literal crowding"),
-            Kernel::Matern32,
+            "MiVor (literal crowding)",
         ),
         "guided" => (
             SamplerKind::GuidedMiVor,
             Crowding::Authors,
+            p0.kernel,
             "-guided",
             format!("{name}, guided MiVor (radial Matérn 3/2; the default until issue 27)"),
-            p0.kernel,
+            "guided MiVor",
         ),
         "default" => (
             SamplerKind::GuidedMiVorU,
             Crowding::Authors,
+            p0.kernel,
             "-guided-u",
             format!("{name}, guided MiVor with U (radial Matérn 3/2; the default since issue 27)"),
-            p0.kernel,
+            "guided MiVor with U",
         ),
         "sur-balanced" => (
             SamplerKind::SurBalanced,
             Crowding::Authors,
+            p0.kernel,
             "-sur-balanced",
             format!("{name}, SUR, class-balanced (radial Matérn 3/2)"),
-            p0.kernel,
+            "class-balanced SUR",
         ),
         other => unreachable!("row `{other}` is not in ROWS"),
+    };
+    RowSetup {
+        kind,
+        crowding,
+        kernel,
+        suffix,
+        label,
+        sampler,
     }
 }
 
@@ -507,13 +517,13 @@ fn classification(
     // The paper's rows with its model (the product Matérn 3/2), the project's samplers with
     // the studies' defaults.
     for row in rows {
-        let (kind, crowding, suffix, label, kernel) = row_setup(row, name, &p0);
+        let setup = row_setup(row, name, &p0);
         let mut p = p0.clone();
-        p.kernel = kernel;
-        p.sampler = kind;
-        p.crowding = crowding;
+        p.kernel = setup.kernel;
+        p.sampler = setup.kind;
+        p.crowding = setup.crowding;
         let t = Instant::now();
-        let dir = a.out.join("classification").join(format!("{name}{suffix}"));
+        let dir = setup.studies(&a.out, name);
         let scores = repeat(&p, &dir, &reference, a, counter)?;
         let (mut pos, mut neg, mut counts) = (Vec::new(), Vec::new(), (0, 0));
         for s in &scores {
@@ -524,7 +534,7 @@ fn classification(
             }
         }
         rep.classification.push(ClassRow {
-            problem: label,
+            problem: setup.label,
             start: p.initial,
             budget: p.budget,
             positive: Stats::of(&pos),
@@ -543,13 +553,9 @@ fn classification(
     let Some(&first) = rows.first() else {
         return Ok(());
     };
-    let suffix = row_setup(first, name, &p0).2;
-    let dir = a
-        .out
-        .join("classification")
-        .join(format!("{name}{suffix}"))
-        .join("rep-01");
-    let sampler = row_sampler(first);
+    let first = row_setup(first, name, &p0);
+    let dir = first.studies(&a.out, name).join("rep-01");
+    let sampler = first.sampler;
     let lower = name.to_ascii_lowercase();
     let files: Vec<(&str, String)> = match p0.vary.len() {
         1 => vec![(

@@ -293,6 +293,21 @@ pub fn share_points(lower: &[f64], upper: &[f64]) -> Vec<f64> {
 mod tests {
     use super::*;
 
+    /// The leave-one-out tests' surface on the unit square, with a zero level crossing it.
+    fn surface(p: &[f64]) -> f64 {
+        (7.0 * p[0]).sin() * (5.0 * p[1]).cos() + 0.1
+    }
+
+    /// Kriging on the unit square with fixed hyperparameters (radial Matérn 3/2, length 0.3,
+    /// no nugget), so that a refit without one sample differs only by that sample.
+    fn fixed_fit(x: &[f64], y: &[f64]) -> Kriging {
+        use crate::kriging::{Domain, Hyperparameters, Kernel, Nugget};
+        let dom = Domain::new(&[0.0, 0.0], &[1.0, 1.0]).unwrap();
+        let h = Hyperparameters::new(vec![0.3, 0.3]).unwrap();
+        Kriging::with_hyperparameters(&dom, x, y, Kernel::Matern32Radial, &h, Nugget::Fixed(0.0))
+            .unwrap()
+    }
+
     #[test]
     fn normal_cdf_matches_tables() {
         // Abramowitz & Stegun, Table 26.1.
@@ -342,8 +357,6 @@ mod tests {
     /// computed here from refits without each sample (no closed form).
     #[test]
     fn sign_calibration_matches_refitted_leave_one_out() {
-        use crate::kriging::{Domain, Hyperparameters, Kernel, Nugget};
-        let dom = Domain::new(&[0.0, 0.0], &[1.0, 1.0]).unwrap();
         let n = 30;
         let x: Vec<f64> = (0..n)
             .flat_map(|k| {
@@ -353,26 +366,13 @@ mod tests {
                 ]
             })
             .collect();
-        let f = |a: f64, b: f64| (7.0 * a).sin() * (5.0 * b).cos() + 0.1;
-        let y: Vec<f64> = x.chunks_exact(2).map(|p| f(p[0], p[1])).collect();
-        let h = Hyperparameters::new(vec![0.3, 0.3]).unwrap();
-        let fit = |x: &[f64], y: &[f64]| {
-            Kriging::with_hyperparameters(
-                &dom,
-                x,
-                y,
-                Kernel::Matern32Radial,
-                &h,
-                Nugget::Fixed(0.0),
-            )
-            .unwrap()
-        };
-        let m = fit(&x, &y);
+        let y: Vec<f64> = x.chunks_exact(2).map(surface).collect();
+        let m = fixed_fit(&x, &y);
         let kappa = sign_calibration(&m);
         let (mut wrong, mut expected) = (0.0, 0.0);
         for i in 0..n {
             let (xs, ys) = crate::kriging::without_sample(&x, &y, i);
-            let r = fit(&xs, &ys);
+            let r = fixed_fit(&xs, &ys);
             let p = r.predict(&x[2 * i..2 * i + 2]).unwrap();
             let sd = (p.variance / r.process_variance() * m.process_variance()).sqrt();
             expected += normal_cdf(-p.mean.abs() / (kappa * sd));
@@ -430,32 +430,15 @@ mod tests {
     /// counting point in one sample's cell it is 1 or 0 as that sample's sign is wrong.
     #[test]
     fn cross_validated_share_counts_refitted_wrong_signs_by_volume() {
-        use crate::kriging::{Domain, Hyperparameters, Kernel, Nugget};
-        let dom = Domain::new(&[0.0, 0.0], &[1.0, 1.0]).unwrap();
         let x: Vec<f64> = (0..25)
             .flat_map(|k| [0.1 + 0.2 * (k % 5) as f64, 0.1 + 0.2 * (k / 5) as f64])
             .collect();
-        let y: Vec<f64> = x
-            .chunks_exact(2)
-            .map(|p| (7.0 * p[0]).sin() * (5.0 * p[1]).cos() + 0.1)
-            .collect();
-        let h = Hyperparameters::new(vec![0.3, 0.3]).unwrap();
-        let fit = |x: &[f64], y: &[f64]| {
-            Kriging::with_hyperparameters(
-                &dom,
-                x,
-                y,
-                Kernel::Matern32Radial,
-                &h,
-                Nugget::Fixed(0.0),
-            )
-            .unwrap()
-        };
-        let m = fit(&x, &y);
+        let y: Vec<f64> = x.chunks_exact(2).map(surface).collect();
+        let m = fixed_fit(&x, &y);
         let wrong: Vec<bool> = (0..25)
             .map(|i| {
                 let (xs, ys) = crate::kriging::without_sample(&x, &y, i);
-                let p = fit(&xs, &ys).predict(&x[2 * i..2 * i + 2]).unwrap();
+                let p = fixed_fit(&xs, &ys).predict(&x[2 * i..2 * i + 2]).unwrap();
                 (p.mean >= 0.0) != (y[i] >= 0.0)
             })
             .collect();
