@@ -355,6 +355,21 @@ fn paper_reproduction_of_one_part_reports_and_resumes() {
         Duration::from_secs(30),
     );
     assert!(rerendered.contains("rendered"), "{rerendered}");
+    // Rendering takes every saved result: a selection of parts, rows or repeats beside it
+    // would be silently ignored, so it is a usage error that leaves the report alone.
+    let rendered = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
+    for extra in [["--only", "P9"], ["--rows", "default"], ["--repeats", "3"]] {
+        let mut args = vec!["paper", "--render-only", "--out", out.to_str().unwrap()];
+        args.extend(extra);
+        let o = run("coordinator", &args);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}");
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(e.contains("--render-only") && e.contains(extra[0]), "{e}");
+        assert_eq!(
+            std::fs::read_to_string(out.join("REPORT.md")).unwrap(),
+            rendered
+        );
+    }
 
     // Some rows into the directory of all five would rewrite its report with those alone:
     // refused, naming what it would drop, and nothing changes.

@@ -79,8 +79,9 @@ pub struct PaperArgs {
     )]
     rows: Vec<String>,
     /// Only render REPORT.md again from the saved results (reproduction.json) and the
-    /// current docs/reproduction-notes.md; runs nothing.
-    #[arg(long)]
+    /// current docs/reproduction-notes.md; runs nothing, so it takes every saved result and
+    /// refuses --only, --rows and --repeats.
+    #[arg(long, conflicts_with_all = ["only", "rows", "repeats"])]
     render_only: bool,
     /// Cache directory of reference sets [default: $STICKSLIP_CACHE or ~/.cache/stickslip;
     /// the shipped sets in data/reference are used when they match].
