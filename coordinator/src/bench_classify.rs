@@ -71,7 +71,7 @@ impl BenchProblem {
 }
 
 /// A sampler of the benchmark.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BenchSampler {
     /// Row name.
     pub name: &'static str,
@@ -81,6 +81,10 @@ pub struct BenchSampler {
     pub crowding: Crowding,
     /// The kriging correlation function.
     pub kernel: Kernel,
+    /// The kriging length-scale floor factor
+    /// ([`crate::kriging::KrigingConfig::length_scale_floor`]); `None`: the studies' default
+    /// for the problem's dimension ([`crate::problem::default_length_scale_floor`]).
+    pub floor: Option<f64>,
 }
 
 /// The samplers of the benchmark, by their row names.
@@ -90,60 +94,70 @@ pub const SAMPLERS: [BenchSampler; 10] = [
         kind: SamplerKind::GuidedMiVorU,
         crowding: Crowding::Authors,
         kernel: Kernel::Matern32,
+        floor: None,
     },
     BenchSampler {
         name: "mivor-guided",
         kind: SamplerKind::GuidedMiVor,
         crowding: Crowding::Authors,
         kernel: Kernel::Matern32,
+        floor: None,
     },
     BenchSampler {
         name: "mivor",
         kind: SamplerKind::MiVor,
         crowding: Crowding::Authors,
         kernel: Kernel::Matern32,
+        floor: None,
     },
     BenchSampler {
         name: "mivor-spec",
         kind: SamplerKind::MiVor,
         crowding: Crowding::Spec,
         kernel: Kernel::Matern32,
+        floor: None,
     },
     BenchSampler {
         name: "u",
         kind: SamplerKind::U,
         crowding: Crowding::Authors,
         kernel: Kernel::Matern32,
+        floor: None,
     },
     BenchSampler {
         name: "eff",
         kind: SamplerKind::Eff,
         crowding: Crowding::Authors,
         kernel: Kernel::Matern32,
+        floor: None,
     },
     BenchSampler {
         name: "straddle",
         kind: SamplerKind::Straddle,
         crowding: Crowding::Authors,
         kernel: Kernel::Matern32,
+        floor: None,
     },
     BenchSampler {
         name: "sur",
         kind: SamplerKind::Sur,
         crowding: Crowding::Authors,
         kernel: Kernel::Matern32,
+        floor: None,
     },
     BenchSampler {
         name: "sur-balanced",
         kind: SamplerKind::SurBalanced,
         crowding: Crowding::Authors,
         kernel: Kernel::Matern32,
+        floor: None,
     },
     BenchSampler {
         name: "lhs",
         kind: SamplerKind::RandomLhs,
         crowding: Crowding::Authors,
         kernel: Kernel::Matern32,
+        floor: None,
     },
 ];
 
@@ -250,6 +264,9 @@ pub fn run_one(
         s.kind, &p.lower, &p.upper, p.budget, p.initial, seed, s.crowding,
     );
     cfg.kriging.kernel = s.kernel;
+    cfg.kriging.length_scale_floor = s
+        .floor
+        .unwrap_or_else(|| crate::problem::default_length_scale_floor(s.kind, d));
     let valid = cfg.validate()?;
     let mut adaptive = match s.kind {
         SamplerKind::Tplhd | SamplerKind::RandomLhs => None,

@@ -72,7 +72,33 @@ fn bench_classify_runs_the_seeds_from_first_seed() {
     let mut seeds: Vec<&str> = lines.map(|l| l.split(',').nth(seed).unwrap()).collect();
     seeds.dedup();
     assert_eq!(seeds, ["7", "8"]);
+    // The summary names the kriging every sampler used: the classification floor by default.
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(
+        summary.contains("length scales at least 0.5 · m^(−1/d) in two or more inputs"),
+        "{summary}"
+    );
     let _ = std::fs::remove_dir_all(&out);
+    for args in [
+        [
+            "bench-classify",
+            "--length-scale-floor",
+            "1.5",
+            "--problems",
+            "P2",
+        ],
+        ["run", "--length-scale-floor", "-1", "--problem", "P2"],
+    ] {
+        let bad = std::process::Command::new(env!("CARGO_BIN_EXE_coordinator"))
+            .args(args)
+            .arg("--out")
+            .arg(out.join("never"))
+            .output()
+            .unwrap();
+        let e = String::from_utf8_lossy(&bad.stderr);
+        assert_eq!(bad.status.code(), Some(2), "{args:?}: {e}");
+        assert!(e.contains("length") && e.contains("floor"), "{e}");
+    }
     let bad = std::process::Command::new(env!("CARGO_BIN_EXE_coordinator"))
         .args(["bench-classify", "--first-seed", "0", "--out"])
         .arg(out.join("never"))

@@ -72,6 +72,11 @@ pub struct BenchArgs {
     /// [default: the LLE studies' default].
     #[arg(long)]
     kernel: Option<String>,
+    /// Kriging length scales of every sampler at least FLOOR · m^(−1/d) for m samples in d
+    /// inputs (docs/methods.md §4.4); 0: the paper's bounds [default: the classification
+    /// studies' 0.5 in two or more inputs, 0 in one].
+    #[arg(long, value_name = "FLOOR")]
+    length_scale_floor: Option<f64>,
 }
 
 fn load_problem(name: &str, cache: &std::path::Path) -> Result<BenchProblem, CliError> {
@@ -130,6 +135,12 @@ pub(super) fn bench_classify(a: BenchArgs) -> Result<(), CliError> {
         Some(k) => crate::problem::parse_kernel(k).map_err(usage)?,
         None => crate::problem::default_kernel(crate::problem::Qoi::Lle),
     };
+    let floor = a.length_scale_floor;
+    if let Some(floor) = floor.filter(|f| !(0.0..=1.0).contains(f)) {
+        return Err(usage(anyhow!(
+            "--length-scale-floor {floor} must lie in [0, 1] (0: the paper's bounds)"
+        )));
+    }
     let samplers: Vec<BenchSampler> = a
         .samplers
         .iter()
@@ -137,7 +148,11 @@ pub(super) fn bench_classify(a: BenchArgs) -> Result<(), CliError> {
             SAMPLERS
                 .iter()
                 .find(|b| b.name == s.trim())
-                .map(|b| BenchSampler { kernel, ..*b })
+                .map(|b| BenchSampler {
+                    kernel,
+                    floor,
+                    ..*b
+                })
                 .ok_or_else(|| usage(anyhow!("--samplers: unknown sampler '{s}'")))
         })
         .collect::<Result<_, _>>()?;
@@ -259,8 +274,19 @@ fn summarise(
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "a_p(≥0) / a_p(<0) in % at the budget, mean ± sd over {} seeds ({}–{}); wall time per \
-         study (s)\n",
+        "Kriging of every sampler: {}, length scales at least {} and the paper's \
+         0.05 min|Δx_k|.\n\na_p(≥0) / a_p(<0) in % at the budget, mean ± sd over {} seeds \
+         ({}–{}); wall time per study (s)\n",
+        samplers
+            .first()
+            .map_or_else(String::new, |b| crate::problem::kernel_name(b.kernel)),
+        match samplers.first().and_then(|b| b.floor) {
+            Some(c) => format!("{c} · m^(−1/d)"),
+            None => format!(
+                "{} · m^(−1/d) in two or more inputs (the studies' default)",
+                crate::kriging::CLASSIFICATION_LENGTH_SCALE_FLOOR
+            ),
+        },
         a.seeds,
         a.first_seed,
         a.first_seed + a.seeds - 1

@@ -434,6 +434,9 @@ struct RowSetup {
     kind: SamplerKind,
     crowding: Crowding,
     kernel: Kernel,
+    /// The length-scale floor: the paper's bounds (0) for the paper's rows, the studies'
+    /// default (`None`) for the project's.
+    floor: Option<f64>,
     /// Suffix of the studies' directory after the problem's name.
     suffix: &'static str,
     /// The row's label in the report.
@@ -499,6 +502,10 @@ fn row_setup(row: &str, name: &str, p0: &Problem) -> RowSetup {
         kind,
         crowding,
         kernel,
+        floor: match row {
+            "paper" | "literal" => Some(0.0),
+            _ => None,
+        },
         suffix,
         label,
         sampler,
@@ -523,6 +530,7 @@ fn classification(
         p.kernel = setup.kernel;
         p.sampler = setup.kind;
         p.crowding = setup.crowding;
+        p.length_scale_floor = setup.floor;
         let t = Instant::now();
         let dir = setup.studies(&a.out, name);
         let scores = repeat(&p, &dir, &reference, a, counter)?;

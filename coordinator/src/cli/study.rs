@@ -48,6 +48,12 @@ pub struct RunStudyArgs {
     /// squared-exponential [default: per quantity, see README].
     #[arg(long)]
     kernel: Option<String>,
+    /// Kriging length scales at least FLOOR · m^(−1/d) for m samples in d inputs
+    /// (docs/methods.md §4.4); 0 keeps the paper's bounds [default: 0.5 for the
+    /// classification samplers in two or more inputs, 0 in one input and for EIGF, MEPE and
+    /// the one-shot designs].
+    #[arg(long, value_name = "FLOOR")]
+    length_scale_floor: Option<f64>,
     /// Lyapunov estimator over the problem's own (P1–P5: paper).
     #[command(flatten)]
     estimator: EstimatorArgs,
@@ -109,6 +115,9 @@ pub(super) fn run_study(a: RunStudyArgs) -> Result<(), CliError> {
     }
     if let Some(c) = &a.kernel {
         p.kernel = crate::problem::parse_kernel(c).map_err(usage)?;
+    }
+    if a.length_scale_floor.is_some() {
+        p.length_scale_floor = a.length_scale_floor;
     }
     if let Some(v) = a.reference_size {
         p.reference_size = v;

@@ -137,6 +137,8 @@ pub enum ConfigParameter {
     FixedNugget,
     /// [`RefitSchedule`] periods.
     RefitPeriod,
+    /// [`KrigingConfig::length_scale_floor`].
+    LengthScaleFloor,
 }
 
 /// What the hyperparameter search minimises (serde names `likelihood`, `loo`).
@@ -172,7 +174,16 @@ pub struct KrigingConfig {
     pub local_max_iterations: usize,
     /// Seed of the swarm's ChaCha RNG.
     pub seed: u64,
+    /// The length scales' lower bound is at least `length_scale_floor · m^(−1/d)` for `m`
+    /// samples in `d` inputs (docs/methods.md §4.4); 0 (the default) keeps the paper's bound
+    /// `0.05 min|Δx_k|`. The classification studies use [`CLASSIFICATION_LENGTH_SCALE_FLOOR`].
+    pub length_scale_floor: f64,
 }
+
+/// The length-scale floor of the classification studies in two or more inputs (issue 27,
+/// docs/methods.md §4.4): `0.5 · m^(−1/d)`, half the spacing of `m` points spread evenly
+/// over the unit box.
+pub const CLASSIFICATION_LENGTH_SCALE_FLOOR: f64 = 0.5;
 
 impl Default for KrigingConfig {
     fn default() -> Self {
@@ -185,6 +196,7 @@ impl Default for KrigingConfig {
             local_starts: 3,
             local_max_iterations: 60,
             seed: 0x5eed_c0de,
+            length_scale_floor: 0.0,
         }
     }
 }
@@ -212,6 +224,12 @@ impl KrigingConfig {
             ));
         }
         validate_nugget(self.nugget)?;
+        if !(self.length_scale_floor >= 0.0 && self.length_scale_floor <= 1.0) {
+            return Err(KrigingError::InvalidConfig {
+                parameter: ConfigParameter::LengthScaleFloor,
+                value: self.length_scale_floor,
+            });
+        }
         Ok(ValidKrigingConfig(self))
     }
 }
@@ -355,6 +373,19 @@ mod tests {
             ..KrigingConfig::default()
         };
         assert!(bad.validate().is_err());
+        for floor in [-0.1, 1.5, f64::NAN, f64::INFINITY] {
+            let bad = KrigingConfig {
+                length_scale_floor: floor,
+                ..KrigingConfig::default()
+            };
+            assert!(matches!(
+                bad.validate(),
+                Err(KrigingError::InvalidConfig {
+                    parameter: ConfigParameter::LengthScaleFloor,
+                    ..
+                })
+            ));
+        }
     }
 
     #[test]

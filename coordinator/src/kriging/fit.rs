@@ -53,6 +53,25 @@ pub fn length_scale_bounds(x: &[f64], d: usize) -> Result<(Vec<f64>, Vec<f64>), 
     Ok((lo, hi))
 }
 
+/// The bounds of [`length_scale_bounds`] with each lower bound raised to at least
+/// `floor · m^(−1/d)` for `m` samples (docs/methods.md §4.4: the design's resolution), but
+/// not above the upper bound; `floor = 0` leaves them as they are.
+pub fn floored_length_scale_bounds(
+    x: &[f64],
+    d: usize,
+    floor: f64,
+) -> Result<(Vec<f64>, Vec<f64>), KrigingError> {
+    let (mut lo, hi) = length_scale_bounds(x, d)?;
+    if floor > 0.0 {
+        let m = (x.len() / d) as f64;
+        let resolution = floor * m.powf(-1.0 / d as f64);
+        for (l, &h) in lo.iter_mut().zip(&hi) {
+            *l = l.max(resolution).min(h);
+        }
+    }
+    Ok((lo, hi))
+}
+
 /// The objective in log length-scales (and `ln τ²`); failures (indefinite even with the
 /// nugget) are `+∞`.
 struct Objective {
@@ -288,8 +307,13 @@ fn local_search(
 
 /// Bounds of the optimiser's coordinates: log length-scales, then `ln τ²` for an estimated
 /// nugget.
-fn log_bounds(xn: &[f64], d: usize, nugget: Nugget) -> Result<(Vec<f64>, Vec<f64>), KrigingError> {
-    let (lo, hi) = length_scale_bounds(xn, d)?;
+fn log_bounds(
+    xn: &[f64],
+    d: usize,
+    cfg: &KrigingConfig,
+) -> Result<(Vec<f64>, Vec<f64>), KrigingError> {
+    let nugget = cfg.nugget;
+    let (lo, hi) = floored_length_scale_bounds(xn, d, cfg.length_scale_floor)?;
     let (mut lo, mut hi): (Vec<f64>, Vec<f64>) = (
         lo.iter().map(|v| v.ln()).collect(),
         hi.iter().map(|v| v.ln()).collect(),
@@ -349,7 +373,7 @@ fn fit_normalised(
 ) -> Result<(Kriging, FitReport), KrigingError> {
     let cfg = config.get();
     let d = domain.dim();
-    let (lo, hi) = log_bounds(&xn, d, cfg.nugget)?;
+    let (lo, hi) = log_bounds(&xn, d, cfg)?;
     let mut obj = Objective::new(&xn, &y, d, cfg);
     let warm_theta = match warm {
         Some((h, tau2)) if h.length_scales().len() == d => Some(start_of(h, tau2, cfg.nugget)),
@@ -449,7 +473,7 @@ impl Kriging {
             )?,
             RefitAction::Local => {
                 let d = self.dim();
-                let (lo, hi) = log_bounds(&xn, d, cfg.nugget)?;
+                let (lo, hi) = log_bounds(&xn, d, cfg)?;
                 let mut obj = Objective::new(&xn, &y, d, cfg);
                 let theta = start_of(self.hyperparameters(), self.nugget(), cfg.nugget);
                 let (_, x, it) = local_search(&mut obj, &theta, &lo, &hi, cfg.local_max_iterations);
@@ -507,6 +531,55 @@ mod tests {
             length_scale_bounds(&[0.5, 0.1, 0.5, 0.2], 2),
             Err(KrigingError::DegenerateDimension { dim: 0 })
         ));
+    }
+
+    /// The floor raises a lower bound below `floor · m^(−1/d)` to it, keeps one above, and
+    /// never passes the upper bound; 0 is the paper's bounds.
+    #[test]
+    fn floored_bounds_raise_the_lower_bounds_only() {
+        // 4 points in 2 inputs: the resolution m^(−1/2) = 0.5.
+        let x = [0.0, 0.0, 0.02, 1.0, 0.9, 0.3, 1.0, 0.4];
+        let (lo, hi) = length_scale_bounds(&x, 2).unwrap();
+        assert_eq!(
+            floored_length_scale_bounds(&x, 2, 0.0).unwrap(),
+            (lo.clone(), hi.clone())
+        );
+        let (flo, fhi) = floored_length_scale_bounds(&x, 2, 0.3).unwrap();
+        assert_eq!(fhi, hi);
+        // Spec lower bounds 0.05 · 0.02 and 0.05 · 0.1: both below 0.3 · 0.5.
+        assert!((lo[0] - 0.001).abs() < 1e-15 && (lo[1] - 0.005).abs() < 1e-15);
+        assert_eq!(flo, vec![0.15, 0.15]);
+        // A floor above an upper bound stops at it (one input spans 0.02 only).
+        let narrow = [0.5, 0.0, 0.52, 1.0];
+        let (_, h) = length_scale_bounds(&narrow, 2).unwrap();
+        let (l, _) = floored_length_scale_bounds(&narrow, 2, 1.0).unwrap();
+        assert_eq!(l[0], h[0]);
+        assert!(l[0] < 1.0 * 2f64.powf(-0.5));
+    }
+
+    /// A fit under the floor keeps every length scale inside the floored bounds, also when
+    /// warm-started below them.
+    #[test]
+    fn floored_fit_respects_its_bounds() {
+        let (dom, x, y) = branin_data(20);
+        let cfg = KrigingConfig {
+            length_scale_floor: 0.9,
+            ..KrigingConfig::default()
+        }
+        .validate()
+        .unwrap();
+        let xn = normalised_samples(&dom, &x, &y).unwrap();
+        let (lo, hi) = floored_length_scale_bounds(&xn, 2, 0.9).unwrap();
+        let warm = Hyperparameters::new(vec![1e-3, 1e-3]).unwrap();
+        for w in [None, Some(&warm)] {
+            let (m, _) = Kriging::fit(&dom, &x, &y, &cfg, w).unwrap();
+            for (k, l) in m.hyperparameters().length_scales().iter().enumerate() {
+                assert!(
+                    *l >= lo[k] * (1.0 - 1e-12) && *l <= hi[k] * (1.0 + 1e-12),
+                    "{k}: {l}"
+                );
+            }
+        }
     }
 
     #[test]

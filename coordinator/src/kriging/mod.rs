@@ -21,9 +21,9 @@ mod model;
 
 pub use config::{
     ConfigParameter, Domain, FitObjective, KrigingConfig, Nugget, RefitAction, RefitSchedule,
-    ValidKrigingConfig,
+    ValidKrigingConfig, CLASSIFICATION_LENGTH_SCALE_FLOOR,
 };
-pub use fit::{length_scale_bounds, FitReport};
+pub use fit::{floored_length_scale_bounds, length_scale_bounds, FitReport};
 pub use kernel::Kernel;
 pub use likelihood::{concentrated_objective, LikelihoodValue};
 #[cfg(test)]

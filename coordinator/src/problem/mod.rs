@@ -1,7 +1,7 @@
 //! Study problems: the presets P0–P5 of docs/methods.md §1 and custom problems from TOML files, with
 //! the sampler, budget and evaluation settings of a study. Validated before anything starts.
 
-use crate::kriging::{FitObjective, Kernel};
+use crate::kriging::{FitObjective, Kernel, CLASSIFICATION_LENGTH_SCALE_FLOOR};
 use crate::sampling::{SamplerKind, SearchSettings};
 use dynamics::eval::EvalSettings;
 use dynamics::params::{ParamError, ParamName, RawParams};
@@ -160,6 +160,10 @@ pub struct Problem {
     pub fit_objective: FitObjective,
     /// The kriging correlation function (issue 13; [`default_kernel`] per quantity).
     pub kernel: Kernel,
+    /// The kriging length scales' floor factor (docs/methods.md §4.4): `None` takes
+    /// [`CLASSIFICATION_LENGTH_SCALE_FLOOR`] for a classification sampler and 0 (the paper's
+    /// bounds) otherwise; see [`Problem::length_scale_floor`].
+    pub length_scale_floor: Option<f64>,
     /// How EIGF and MEPE maximise their criterion.
     pub search: SearchSettings,
     /// Classification only: end the study before the budget once both classes have been
@@ -168,6 +172,19 @@ pub struct Problem {
     /// A model of the problem's file instead of the oscillator (`qoi` is then
     /// [`Qoi::Model`], `vary` and `base` are empty and `eval` unused).
     pub model: Option<Box<ModelProblem>>,
+}
+
+/// The length-scale floor factor of a study of `sampler` over `dim` inputs unless one is
+/// set (docs/methods.md §4.4): [`CLASSIFICATION_LENGTH_SCALE_FLOOR`] for a classification
+/// sampler in two or more inputs (issue 27: the collapsed optimum it prevents has one length
+/// scale far below the others, which needs two inputs), 0 — the paper's bounds — for one
+/// input, EIGF, MEPE and the one-shot designs.
+pub fn default_length_scale_floor(sampler: SamplerKind, dim: usize) -> f64 {
+    if sampler.classifies() && dim >= 2 {
+        CLASSIFICATION_LENGTH_SCALE_FLOOR
+    } else {
+        0.0
+    }
 }
 
 /// Why a problem was rejected.
@@ -231,6 +248,7 @@ impl Problem {
             nugget: KrigingNugget::Rule,
             fit_objective: FitObjective::Likelihood,
             kernel: default_kernel(qoi),
+            length_scale_floor: None,
             search: SearchSettings::default(),
             stop_at: None,
             model: None,
@@ -260,6 +278,13 @@ impl Problem {
             classify_at,
         }));
         p
+    }
+
+    /// The length-scale floor factor the study's kriging uses: the one set, or else
+    /// [`default_length_scale_floor`].
+    pub fn length_scale_floor(&self) -> f64 {
+        self.length_scale_floor
+            .unwrap_or_else(|| default_length_scale_floor(self.sampler, self.dim()))
     }
 
     /// Whether the study classifies (the sign of the LLE, or a model's output against its
@@ -523,6 +548,14 @@ impl Problem {
                 return Err(setting("stop_at", format!("{t} must lie in (0, 0.5)")));
             }
         }
+        if let Some(f) = self.length_scale_floor {
+            if !(0.0..=1.0).contains(&f) {
+                return Err(setting(
+                    "length_scale_floor",
+                    format!("{f} must lie in [0, 1] (0: the paper's bounds)"),
+                ));
+            }
+        }
         if self.reference_size < 2 {
             return Err(setting("reference_size", "must be at least 2"));
         }
@@ -725,7 +758,30 @@ mod tests {
             assert_eq!(k.kernel, kernel);
             assert_eq!(kernel_name(kernel), name);
         }
+        // The length-scale floor: the classification default for a classification sampler,
+        // the paper's bounds for EIGF, the one set otherwise.
+        let p2 = from_toml("preset = \"P2\"\n").unwrap();
+        assert_eq!(p2.length_scale_floor(), CLASSIFICATION_LENGTH_SCALE_FLOOR);
+        let p1 = from_toml("preset = \"P1\"\n").unwrap();
+        assert_eq!(
+            p1.length_scale_floor(),
+            0.0,
+            "one input: the paper's bounds"
+        );
+        assert_eq!(q.length_scale_floor(), 0.0);
+        let off = from_toml("preset = \"P2\"\n[study]\nlength_scale_floor = 0\n").unwrap();
+        assert_eq!(off.length_scale_floor(), 0.0);
+        let set = from_toml("preset = \"P0\"\n[study]\nlength_scale_floor = 0.5\n").unwrap();
+        assert_eq!(set.length_scale_floor(), 0.5);
         let bad = [
+            (
+                "preset = \"P2\"\n[study]\nlength_scale_floor = 1.5\n",
+                "length_scale_floor",
+            ),
+            (
+                "preset = \"P2\"\n[study]\nlength_scale_floor = -0.1\n",
+                "length_scale_floor",
+            ),
             (
                 "qoi = \"lle\"\n[vary]\nK2 = [0, 0.5]\n[fixed]\nK2 = 0.3\n",
                 "K2 is in both [vary] and [fixed]",

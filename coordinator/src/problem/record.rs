@@ -54,6 +54,11 @@ pub struct ProblemRecord {
     /// Kernel (records before the kernel choice: the product Matérn 3/2).
     #[serde(default = "product_kernel")]
     pub kernel: Kernel,
+    /// The kriging length-scale floor factor the study used (records before issue 27's
+    /// floor: 0, the paper's bounds; not written when 0, so that such records stay as
+    /// they were).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub length_scale_floor: f64,
     /// Misclassified-share stop.
     #[serde(default)]
     pub stop_at: Option<f64>,
@@ -83,6 +88,17 @@ pub struct ModelRecord {
     /// The classification level, if it classifies.
     #[serde(default)]
     pub classify_at: Option<f64>,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
+/// The problem's setting for a recorded floor: `None` (the default) where the default of
+/// the sampler and dimension gives the same value, so that a record reads back as the
+/// problem it came from.
+fn floor_setting(sampler: SamplerKind, dim: usize, floor: f64) -> Option<f64> {
+    (floor != super::default_length_scale_floor(sampler, dim)).then_some(floor)
 }
 
 fn literal_crowding() -> Crowding {
@@ -149,6 +165,7 @@ impl From<&Problem> for ProblemRecord {
             crowding: p.crowding,
             nugget: p.nugget,
             fit_objective: p.fit_objective,
+            length_scale_floor: p.length_scale_floor(),
             kernel: p.kernel,
             stop_at: p.stop_at,
             search: p.search,
@@ -277,6 +294,11 @@ impl ProblemRecord {
             nugget: self.nugget,
             fit_objective: self.fit_objective,
             kernel: self.kernel,
+            length_scale_floor: floor_setting(
+                self.sampler,
+                self.vary.len(),
+                self.length_scale_floor,
+            ),
             search: self.search,
             stop_at: self.stop_at,
             model: None,
@@ -301,6 +323,8 @@ impl ProblemRecord {
         p.nugget = self.nugget;
         p.fit_objective = self.fit_objective;
         p.kernel = self.kernel;
+        p.length_scale_floor =
+            floor_setting(self.sampler, self.vary.len(), self.length_scale_floor);
         p.search = self.search;
         p.stop_at = self.stop_at;
         p.validate().map_err(|e| e.to_string())?;
@@ -358,6 +382,8 @@ mod tests {
         // The preset of that time: issue 27 made `mivor-guided-u` the default sampler.
         let mut then = crate::problem::preset("P1").unwrap();
         then.sampler = crate::sampling::SamplerKind::GuidedMiVor;
+        // (Its length-scale bounds are the paper's, as the floor's default has them in one
+        // input; a record without the floor in two inputs: the test below.)
         assert_eq!(p, then);
         assert_eq!(
             serde_json::to_string(&problem_to_json(&p)).unwrap(),
@@ -388,6 +414,7 @@ mod tests {
             "nugget",
             "fit_objective",
             "kernel",
+            "length_scale_floor",
             "stop_at",
             "search",
         ] {
@@ -399,6 +426,7 @@ mod tests {
         assert_eq!(p.nugget, KrigingNugget::Rule);
         assert_eq!(p.fit_objective, FitObjective::Likelihood);
         assert_eq!(p.stop_at, None);
+        assert_eq!(p.length_scale_floor(), 0.0);
         assert_eq!(p.search, SearchSettings::default());
         v["sampler"] = "magic".into();
         assert!(problem_from_json(&v).unwrap_err().contains("magic"));

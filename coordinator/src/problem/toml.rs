@@ -80,6 +80,7 @@ struct RawStudy {
     nugget: Option<String>,
     fit_objective: Option<String>,
     kernel: Option<String>,
+    length_scale_floor: Option<f64>,
     stop_at: Option<f64>,
 }
 
@@ -288,6 +289,9 @@ fn apply_study(
         }
         if let Some(v) = s.kernel {
             p.kernel = parse_kernel(&v)?;
+        }
+        if s.length_scale_floor.is_some() {
+            p.length_scale_floor = s.length_scale_floor;
         }
         if s.stop_at.is_some() {
             p.stop_at = s.stop_at;

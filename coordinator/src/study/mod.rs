@@ -273,6 +273,7 @@ fn build_sampler(p: &Problem) -> Result<Box<dyn Sampler>, SamplingError> {
     c.kriging.nugget = p.nugget.setting();
     c.kriging.objective = p.fit_objective;
     c.kriging.kernel = p.kernel;
+    c.kriging.length_scale_floor = p.length_scale_floor();
     c.validate()?.build()
 }
 
