@@ -75,7 +75,9 @@ fn bench_classify_runs_the_seeds_from_first_seed() {
     // The summary names the kriging every sampler used: the classification floor by default.
     let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(
-        summary.contains("length scales at least 0.5 · m^(−1/d) in two or more inputs"),
+        summary.contains(
+            "length scales at least 0.5 · m^(−1/d) for the adaptive samplers in two or more inputs"
+        ),
         "{summary}"
     );
     let _ = std::fs::remove_dir_all(&out);

@@ -281,9 +281,11 @@ fn summarise(
             .first()
             .map_or_else(String::new, |b| crate::problem::kernel_name(b.kernel)),
         match samplers.first().and_then(|b| b.floor) {
-            Some(c) => format!("{c} · m^(−1/d)"),
+            Some(c) if c > 0.0 => format!("{c} · m^(−1/d)"),
+            Some(_) => "the paper's bound".to_owned(),
             None => format!(
-                "{} · m^(−1/d) in two or more inputs (the studies' default)",
+                "{} · m^(−1/d) for the adaptive samplers in two or more inputs (the studies' \
+                 default; lhs and one-input maps: the paper's bound)",
                 crate::kriging::CLASSIFICATION_LENGTH_SCALE_FLOOR
             ),
         },

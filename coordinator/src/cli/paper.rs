@@ -667,10 +667,29 @@ fn study(
         return crate::study::run(p, &sr).map_err(run_err);
     }
     let (journaled, out) = crate::study::resume(dir, sr).map_err(run_err)?;
-    if crate::study::problem_to_json(&journaled) != crate::study::problem_to_json(p) {
+    let (was, now) = (
+        crate::study::problem_to_json(&journaled),
+        crate::study::problem_to_json(p),
+    );
+    if was != now {
+        let keys: Vec<&String> = match (was.as_object(), now.as_object()) {
+            (Some(a), Some(b)) => {
+                let mut k: Vec<&String> = a
+                    .keys()
+                    .chain(b.keys())
+                    .filter(|k| a.get(*k) != b.get(*k))
+                    .collect();
+                k.sort();
+                k.dedup();
+                k
+            }
+            _ => Vec::new(),
+        };
+        let names: Vec<String> = keys.iter().map(|k| format!("`{k}`")).collect();
         return Err(usage(anyhow!(
-            "{} holds a different study (other settings); remove it or choose another --out",
-            dir.display()
+            "{} holds a different study (other settings: {}); remove it or choose another --out",
+            dir.display(),
+            names.join(", ")
         )));
     }
     Ok(out)
@@ -773,8 +792,21 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
 
 #[cfg(test)]
 mod tests {
-    use super::{civil_from_days, refuse_to_drop_results, RESULTS};
+    use super::{civil_from_days, refuse_to_drop_results, row_setup, RESULTS, ROWS};
     use crate::paper::{ClassRow, RegressionRow, Reproduction};
+
+    /// The paper's rows run the paper's model — product Matérn 3/2, the paper's length-scale
+    /// bounds —, the project's rows the studies' kernel and floor.
+    #[test]
+    fn the_paper_rows_keep_the_papers_model() {
+        let p0 = crate::problem::preset("P2").unwrap();
+        for row in ROWS {
+            let s = row_setup(row, "P2", &p0);
+            let paper = matches!(row, "paper" | "literal");
+            assert_eq!(s.floor, paper.then_some(0.0), "{row}");
+            assert_eq!(s.kernel == crate::kriging::Kernel::Matern32, paper, "{row}");
+        }
+    }
 
     /// The message of a usage error (exit code 2); panics on any other error.
     fn usage_message(e: worker::cli::CliError) -> String {

@@ -549,6 +549,10 @@ mod tests {
         // Spec lower bounds 0.05 · 0.02 and 0.05 · 0.1: both below 0.3 · 0.5.
         assert!((lo[0] - 0.001).abs() < 1e-15 && (lo[1] - 0.005).abs() < 1e-15);
         assert_eq!(flo, vec![0.15, 0.15]);
+        // A floor below a spec bound keeps it: 0.004 · 0.5 = 0.002 raises the first only.
+        let (klo, _) = floored_length_scale_bounds(&x, 2, 0.004).unwrap();
+        assert_eq!(klo[0], 0.002);
+        assert_eq!(klo[1], lo[1]);
         // A floor above an upper bound stops at it (one input spans 0.02 only).
         let narrow = [0.5, 0.0, 0.52, 1.0];
         let (_, h) = length_scale_bounds(&narrow, 2).unwrap();
@@ -557,29 +561,56 @@ mod tests {
         assert!(l[0] < 1.0 * 2f64.powf(-0.5));
     }
 
-    /// A fit under the floor keeps every length scale inside the floored bounds, also when
-    /// warm-started below them.
+    /// A fit under the floor keeps every length scale inside the floored bounds — full fits
+    /// with and without a warm start below them, and the local refinement — on data whose
+    /// unfloored fit goes below the floor (so that the check can fail).
     #[test]
     fn floored_fit_respects_its_bounds() {
-        let (dom, x, y) = branin_data(20);
+        let dom = Domain::unit(2).unwrap();
+        let design = crate::tplhd::tplhd(20, &[0.0, 0.0], &[1.0, 1.0]).unwrap();
+        let x: Vec<f64> = design.iter().flatten().copied().collect();
+        let y: Vec<f64> = design
+            .iter()
+            .map(|p| (25.0 * p[0]).sin() + (20.0 * p[1]).cos())
+            .collect();
+        let floor = 0.9;
+        let xn = normalised_samples(&dom, &x, &y).unwrap();
+        let (lo, hi) = floored_length_scale_bounds(&xn, 2, floor).unwrap();
+        let plain = KrigingConfig::default().validate().unwrap();
+        let (free, _) = Kriging::fit(&dom, &x, &y, &plain, None).unwrap();
+        assert!(
+            free.hyperparameters()
+                .length_scales()
+                .iter()
+                .zip(&lo)
+                .any(|(l, b)| l < b),
+            "the unfloored fit {:?} is already above the floor {lo:?}",
+            free.hyperparameters().length_scales()
+        );
         let cfg = KrigingConfig {
-            length_scale_floor: 0.9,
+            length_scale_floor: floor,
             ..KrigingConfig::default()
         }
         .validate()
         .unwrap();
-        let xn = normalised_samples(&dom, &x, &y).unwrap();
-        let (lo, hi) = floored_length_scale_bounds(&xn, 2, 0.9).unwrap();
-        let warm = Hyperparameters::new(vec![1e-3, 1e-3]).unwrap();
-        for w in [None, Some(&warm)] {
-            let (m, _) = Kriging::fit(&dom, &x, &y, &cfg, w).unwrap();
+        let inside = |m: &Kriging| {
             for (k, l) in m.hyperparameters().length_scales().iter().enumerate() {
                 assert!(
                     *l >= lo[k] * (1.0 - 1e-12) && *l <= hi[k] * (1.0 + 1e-12),
-                    "{k}: {l}"
+                    "{k}: {l} outside [{}, {}]",
+                    lo[k],
+                    hi[k]
                 );
             }
+        };
+        let warm = Hyperparameters::new(vec![1e-3, 1e-3]).unwrap();
+        for w in [None, Some(&warm)] {
+            inside(&Kriging::fit(&dom, &x, &y, &cfg, w).unwrap().0);
         }
+        // The local refinement from the unfloored (too short) length scales.
+        let mut m = free.clone();
+        m.refit(RefitAction::Local, &cfg).unwrap();
+        inside(&m);
     }
 
     #[test]

@@ -95,8 +95,9 @@ fn is_zero(v: &f64) -> bool {
 }
 
 /// The problem's setting for a recorded floor: `None` (the default) where the default of
-/// the sampler and dimension gives the same value, so that a record reads back as the
-/// problem it came from.
+/// the sampler and dimension gives the same value, so that a record reads back as a problem
+/// that uses the same floor (and as the problem itself unless the floor was set to its
+/// default explicitly).
 fn floor_setting(sampler: SamplerKind, dim: usize, floor: f64) -> Option<f64> {
     (floor != super::default_length_scale_floor(sampler, dim)).then_some(floor)
 }

@@ -397,6 +397,35 @@ mod tests {
     use super::*;
     use crate::sampling::SearchSettings;
 
+    /// A study's kriging takes the problem's length-scale floor: on a rough response the
+    /// P2 default's first fit stays above `0.5 · m^(−1/2)`, and with the floor set to 0 the
+    /// same data fit below it (so the check can fail).
+    #[test]
+    fn the_study_kriging_takes_the_length_scale_floor() {
+        let fit_of = |floor: Option<f64>| {
+            let mut p = crate::problem::preset("P2").unwrap();
+            p.length_scale_floor = floor;
+            let mut s = build_sampler(&p).unwrap();
+            let (lo, hi) = (p.lower(), p.upper());
+            let design = s.propose(p.initial, &[]).unwrap();
+            for x in &design {
+                let u: Vec<f64> = (0..2).map(|k| (x[k] - lo[k]) / (hi[k] - lo[k])).collect();
+                s.observe(x, (25.0 * u[0]).sin() + (20.0 * u[1]).cos())
+                    .unwrap();
+            }
+            let m = s.surrogate().model().unwrap();
+            (m.hyperparameters().length_scales().to_vec(), m.n_points())
+        };
+        let (floored, m) = fit_of(None);
+        let bound = crate::kriging::CLASSIFICATION_LENGTH_SCALE_FLOOR * (m as f64).powf(-0.5);
+        assert!(
+            floored.iter().all(|&l| l >= bound * (1.0 - 1e-12)),
+            "{floored:?}"
+        );
+        let (free, _) = fit_of(Some(0.0));
+        assert!(free.iter().any(|&l| l < bound), "{free:?} vs {bound}");
+    }
+
     /// A journal written before protocol version 2 carried `"delta"` where today's has
     /// `"method"`; it still resumes, with the estimator it was run with.
     #[test]
