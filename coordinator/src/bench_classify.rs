@@ -87,78 +87,34 @@ pub struct BenchSampler {
     pub floor: Option<f64>,
 }
 
+/// A row of [`SAMPLERS`]: the kernel and floor are the command line's (set by
+/// `bench-classify`).
+const fn row(name: &'static str, kind: SamplerKind, crowding: Crowding) -> BenchSampler {
+    BenchSampler {
+        name,
+        kind,
+        crowding,
+        kernel: Kernel::Matern32,
+        floor: None,
+    }
+}
+
 /// The samplers of the benchmark, by their row names.
 pub const SAMPLERS: [BenchSampler; 10] = [
-    BenchSampler {
-        name: "mivor-guided-u",
-        kind: SamplerKind::GuidedMiVorU,
-        crowding: Crowding::Authors,
-        kernel: Kernel::Matern32,
-        floor: None,
-    },
-    BenchSampler {
-        name: "mivor-guided",
-        kind: SamplerKind::GuidedMiVor,
-        crowding: Crowding::Authors,
-        kernel: Kernel::Matern32,
-        floor: None,
-    },
-    BenchSampler {
-        name: "mivor",
-        kind: SamplerKind::MiVor,
-        crowding: Crowding::Authors,
-        kernel: Kernel::Matern32,
-        floor: None,
-    },
-    BenchSampler {
-        name: "mivor-spec",
-        kind: SamplerKind::MiVor,
-        crowding: Crowding::Spec,
-        kernel: Kernel::Matern32,
-        floor: None,
-    },
-    BenchSampler {
-        name: "u",
-        kind: SamplerKind::U,
-        crowding: Crowding::Authors,
-        kernel: Kernel::Matern32,
-        floor: None,
-    },
-    BenchSampler {
-        name: "eff",
-        kind: SamplerKind::Eff,
-        crowding: Crowding::Authors,
-        kernel: Kernel::Matern32,
-        floor: None,
-    },
-    BenchSampler {
-        name: "straddle",
-        kind: SamplerKind::Straddle,
-        crowding: Crowding::Authors,
-        kernel: Kernel::Matern32,
-        floor: None,
-    },
-    BenchSampler {
-        name: "sur",
-        kind: SamplerKind::Sur,
-        crowding: Crowding::Authors,
-        kernel: Kernel::Matern32,
-        floor: None,
-    },
-    BenchSampler {
-        name: "sur-balanced",
-        kind: SamplerKind::SurBalanced,
-        crowding: Crowding::Authors,
-        kernel: Kernel::Matern32,
-        floor: None,
-    },
-    BenchSampler {
-        name: "lhs",
-        kind: SamplerKind::RandomLhs,
-        crowding: Crowding::Authors,
-        kernel: Kernel::Matern32,
-        floor: None,
-    },
+    row(
+        "mivor-guided-u",
+        SamplerKind::GuidedMiVorU,
+        Crowding::Authors,
+    ),
+    row("mivor-guided", SamplerKind::GuidedMiVor, Crowding::Authors),
+    row("mivor", SamplerKind::MiVor, Crowding::Authors),
+    row("mivor-spec", SamplerKind::MiVor, Crowding::Spec),
+    row("u", SamplerKind::U, Crowding::Authors),
+    row("eff", SamplerKind::Eff, Crowding::Authors),
+    row("straddle", SamplerKind::Straddle, Crowding::Authors),
+    row("sur", SamplerKind::Sur, Crowding::Authors),
+    row("sur-balanced", SamplerKind::SurBalanced, Crowding::Authors),
+    row("lhs", SamplerKind::RandomLhs, Crowding::Authors),
 ];
 
 /// The scores of one study at one sample count.

@@ -429,6 +429,40 @@ fn paper_reproduction_of_one_part_reports_and_resumes() {
     assert!(report.contains("guided MiVor with U samples"), "{report}");
     assert!(part.join("figures/p1-lle-curve.png").exists());
 
+    // A journal of other settings where a row's study belongs (the guided MiVor's, cut to its
+    // start record, in the default row's place) is refused before it is resumed: named by
+    // the setting that differs, nothing evaluated, the journal as it was.
+    let swap = study.path("swap").join("classification/P1-guided-u/rep-01");
+    std::fs::create_dir_all(&swap).unwrap();
+    let guided =
+        std::fs::read_to_string(out.join("classification/P1-guided/rep-01/journal.jsonl")).unwrap();
+    let start = format!("{}\n", guided.lines().next().unwrap());
+    std::fs::write(swap.join("journal.jsonl"), &start).unwrap();
+    let o = run(
+        "coordinator",
+        &[
+            "paper",
+            "--only",
+            "P1",
+            "--rows",
+            "default",
+            "--repeats",
+            "1",
+            "--out",
+            study.path("swap").to_str().unwrap(),
+        ],
+    );
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("holds a different study") && e.contains("`sampler`"),
+        "{e}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(swap.join("journal.jsonl")).unwrap(),
+        start
+    );
+
     let bad_out = study.path("bad");
     let o = run(
         "coordinator",

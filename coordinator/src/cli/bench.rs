@@ -136,7 +136,7 @@ pub(super) fn bench_classify(a: BenchArgs) -> Result<(), CliError> {
         None => crate::problem::default_kernel(crate::problem::Qoi::Lle),
     };
     let floor = a.length_scale_floor;
-    if let Some(floor) = floor.filter(|f| !(0.0..=1.0).contains(f)) {
+    if let Some(floor) = floor.filter(|f| !crate::kriging::LENGTH_SCALE_FLOOR_RANGE.contains(f)) {
         return Err(usage(anyhow!(
             "--length-scale-floor {floor} must lie in [0, 1] (0: the paper's bounds)"
         )));

@@ -666,33 +666,11 @@ fn study(
     if !dir.join("journal.jsonl").exists() {
         return crate::study::run(p, &sr).map_err(run_err);
     }
-    let (journaled, out) = crate::study::resume(dir, sr).map_err(run_err)?;
-    let (was, now) = (
-        crate::study::problem_to_json(&journaled),
-        crate::study::problem_to_json(p),
-    );
-    if was != now {
-        let keys: Vec<&String> = match (was.as_object(), now.as_object()) {
-            (Some(a), Some(b)) => {
-                let mut k: Vec<&String> = a
-                    .keys()
-                    .chain(b.keys())
-                    .filter(|k| a.get(*k) != b.get(*k))
-                    .collect();
-                k.sort();
-                k.dedup();
-                k
-            }
-            _ => Vec::new(),
-        };
-        let names: Vec<String> = keys.iter().map(|k| format!("`{k}`")).collect();
-        return Err(usage(anyhow!(
-            "{} holds a different study (other settings: {}); remove it or choose another --out",
-            dir.display(),
-            names.join(", ")
-        )));
-    }
-    Ok(out)
+    // Compared before anything is resumed: a journal of other settings is not continued.
+    crate::study::resume_as(dir, sr, p).map_err(|e| match e {
+        e @ crate::study::StudyError::OtherStudy { .. } => usage(anyhow!(e)),
+        e => run_err(e),
+    })
 }
 
 /// Copies `dir/<file>.png` to `out/figures/<name>.png` and lists it in the report; a missing

@@ -185,6 +185,9 @@ pub struct KrigingConfig {
 /// over the unit box.
 pub const CLASSIFICATION_LENGTH_SCALE_FLOOR: f64 = 0.5;
 
+/// The floor factors accepted: 0 (the paper's bounds) to 1 (the even spacing itself).
+pub const LENGTH_SCALE_FLOOR_RANGE: std::ops::RangeInclusive<f64> = 0.0..=1.0;
+
 impl Default for KrigingConfig {
     fn default() -> Self {
         Self {
@@ -224,7 +227,7 @@ impl KrigingConfig {
             ));
         }
         validate_nugget(self.nugget)?;
-        if !(self.length_scale_floor >= 0.0 && self.length_scale_floor <= 1.0) {
+        if !LENGTH_SCALE_FLOOR_RANGE.contains(&self.length_scale_floor) {
             return Err(KrigingError::InvalidConfig {
                 parameter: ConfigParameter::LengthScaleFloor,
                 value: self.length_scale_floor,

@@ -21,7 +21,7 @@ mod model;
 
 pub use config::{
     ConfigParameter, Domain, FitObjective, KrigingConfig, Nugget, RefitAction, RefitSchedule,
-    ValidKrigingConfig, CLASSIFICATION_LENGTH_SCALE_FLOOR,
+    ValidKrigingConfig, CLASSIFICATION_LENGTH_SCALE_FLOOR, LENGTH_SCALE_FLOOR_RANGE,
 };
 pub use fit::{floored_length_scale_bounds, length_scale_bounds, FitReport};
 pub use kernel::Kernel;

@@ -18,7 +18,9 @@ pub use names::{
     parse_kernel, parse_mode, parse_name, parse_nugget, parse_sampler, sampler_name, KrigingNugget,
 };
 pub use presets::{default_eval, preset, preset_eval, PAPER_SMALL_MU_MAP_STEP};
-pub use record::{problem_from_json, problem_to_json, ModelRecord, ProblemRecord};
+pub use record::{
+    differing_settings, problem_from_json, problem_to_json, ModelRecord, ProblemRecord,
+};
 
 /// The quantity a study models.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -161,8 +163,8 @@ pub struct Problem {
     /// The kriging correlation function (issue 13; [`default_kernel`] per quantity).
     pub kernel: Kernel,
     /// The kriging length scales' floor factor (docs/methods.md §4.4): `None` takes
-    /// [`CLASSIFICATION_LENGTH_SCALE_FLOOR`] for a classification sampler and 0 (the paper's
-    /// bounds) otherwise; see [`Problem::length_scale_floor`].
+    /// [`default_length_scale_floor`] (by sampler and dimension); see
+    /// [`Problem::length_scale_floor`].
     pub length_scale_floor: Option<f64>,
     /// How EIGF and MEPE maximise their criterion.
     pub search: SearchSettings,
@@ -549,7 +551,7 @@ impl Problem {
             }
         }
         if let Some(f) = self.length_scale_floor {
-            if !(0.0..=1.0).contains(&f) {
+            if !crate::kriging::LENGTH_SCALE_FLOOR_RANGE.contains(&f) {
                 return Err(setting(
                     "length_scale_floor",
                     format!("{f} must lie in [0, 1] (0: the paper's bounds)"),

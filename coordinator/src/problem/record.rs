@@ -357,6 +357,24 @@ fn upgrade_eval_json(eval: &Value) -> Value {
     e
 }
 
+/// The keys of the problem records of `a` and `b` that differ, sorted (empty: the same
+/// study settings).
+pub fn differing_settings(a: &Problem, b: &Problem) -> Vec<String> {
+    let (a, b) = (problem_to_json(a), problem_to_json(b));
+    match (a.as_object(), b.as_object()) {
+        (Some(a), Some(b)) => a
+            .keys()
+            .chain(b.keys())
+            .filter(|k| a.get(*k) != b.get(*k))
+            .cloned()
+            .collect::<std::collections::BTreeSet<_>>()
+            .into_iter()
+            .collect(),
+        _ if a == b => Vec::new(),
+        _ => vec!["problem".into()],
+    }
+}
+
 /// The problem back from its journal record.
 pub fn problem_from_json(v: &Value) -> Result<Problem, String> {
     let mut v = v.clone();
@@ -398,6 +416,20 @@ mod tests {
                 "{name}"
             );
         }
+    }
+
+    /// The settings two problems differ in are named by their record keys.
+    #[test]
+    fn differing_settings_name_the_record_keys() {
+        let p2 = crate::problem::preset("P2").unwrap();
+        assert!(differing_settings(&p2, &p2.clone()).is_empty());
+        let mut other = p2.clone();
+        other.length_scale_floor = Some(0.0);
+        other.seed = 7;
+        assert_eq!(
+            differing_settings(&p2, &other),
+            ["length_scale_floor", "seed"]
+        );
     }
 
     /// Records of older versions lack the later keys and get the defaults of their time.

@@ -75,6 +75,14 @@ pub enum StudyError {
         /// The signal's name.
         signal: &'static str,
     },
+    /// The journal is of a study with other settings than the one asked for.
+    #[error("{path} holds a different study (other settings: {settings}); remove it or choose another --out")]
+    OtherStudy {
+        /// The study directory.
+        path: PathBuf,
+        /// The record keys that differ, quoted and comma-separated.
+        settings: String,
+    },
     /// No worker was alive for too long.
     #[error("no live worker for {0} s")]
     NoWorkers(u64),
@@ -339,7 +347,25 @@ pub fn run(p: &Problem, run: &StudyRun) -> Result<StudyOutcome, StudyError> {
 }
 
 /// Resumes the study journaled in `dir`.
-pub fn resume(dir: &Path, mut run: StudyRun) -> Result<(Problem, StudyOutcome), StudyError> {
+pub fn resume(dir: &Path, run: StudyRun) -> Result<(Problem, StudyOutcome), StudyError> {
+    resume_checked(dir, run, None)
+}
+
+/// Resumes the study journaled in `dir` if it is a study of `expected`; otherwise refuses
+/// with [`StudyError::OtherStudy`] before evaluating anything.
+pub fn resume_as(
+    dir: &Path,
+    run: StudyRun,
+    expected: &Problem,
+) -> Result<StudyOutcome, StudyError> {
+    Ok(resume_checked(dir, run, Some(expected))?.1)
+}
+
+fn resume_checked(
+    dir: &Path,
+    mut run: StudyRun,
+    expected: Option<&Problem>,
+) -> Result<(Problem, StudyOutcome), StudyError> {
     let path = dir.join("journal.jsonl");
     if !path.exists() {
         return Err(StudyError::Resume {
@@ -359,6 +385,16 @@ pub fn resume(dir: &Path, mut run: StudyRun) -> Result<(Problem, StudyOutcome), 
         .ok_or_else(|| bad("the journal does not begin with a start record".into()))?;
     check_journal_format(start).map_err(bad)?;
     let p = problem_from_json(&start["problem"]).map_err(bad)?;
+    if let Some(e) = expected {
+        let keys = crate::problem::differing_settings(&p, e);
+        if !keys.is_empty() {
+            let quoted: Vec<String> = keys.iter().map(|k| format!("`{k}`")).collect();
+            return Err(StudyError::OtherStudy {
+                path: dir.to_path_buf(),
+                settings: quoted.join(", "),
+            });
+        }
+    }
     run.dir = dir.to_path_buf();
     let mut r = Runner::new(&p, &run, journal)?;
     if let Err(e) = r.main_loop(&records[1..]) {
