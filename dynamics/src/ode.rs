@@ -205,6 +205,9 @@ pub struct Dopri5<S> {
     /// Dense-output coefficients of the last accepted step.
     cont: [Vec<f64>; 5],
     fac_old: f64,
+    /// `ln(fac_old)`, kept from the step that set it (the logarithm of the error norm was
+    /// taken there already): `pow_positive(fac_old, β)` is `exp(β ln fac_old)` bit for bit.
+    ln_fac_old: f64,
     last_rejected: bool,
     stats: Stats,
     /// Step attempts after which [`Dopri5::step`] gives up (`max_steps` from the start
@@ -246,6 +249,7 @@ impl<S: DynamicalSystem> Dopri5<S> {
             ynew: v(),
             cont: [y0.to_vec(), v(), v(), v(), v()],
             fac_old: 1e-4,
+            ln_fac_old: crate::elementary::ln(1e-4),
             last_rejected: false,
             stats: Stats::default(),
             step_limit: opts.max_steps,
@@ -378,15 +382,23 @@ impl<S: DynamicalSystem> Dopri5<S> {
                 self.last_rejected = true;
                 continue;
             }
-            let fac11 = crate::elementary::pow_positive(err, expo);
+            // `pow_positive(x, y)` is `exp(y ln x)`: the logarithm of `err` serves this
+            // step's factor and, kept as `ln_fac_old`, the next step's.
+            let ln_err = crate::elementary::ln(err);
+            let fac11 = crate::elementary::exp(expo * ln_err);
             if err <= 1.0 {
-                let mut fac = fac11 / crate::elementary::pow_positive(self.fac_old, BETA);
+                let mut fac = fac11 / crate::elementary::exp(BETA * self.ln_fac_old);
                 fac = (fac / SAFETY).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
                 let mut h_new = h / fac;
                 if self.last_rejected {
                     h_new = h_new.min(h);
                 }
                 self.fac_old = err.max(1e-4);
+                self.ln_fac_old = if self.fac_old == err {
+                    ln_err
+                } else {
+                    crate::elementary::ln(self.fac_old)
+                };
                 self.accept(h, hits_stop);
                 self.h = h_new;
                 self.last_rejected = false;
@@ -467,10 +479,21 @@ impl<S: DynamicalSystem> Dopri5<S> {
     }
 
     fn stages(&mut self, h: f64) {
+        // Every buffer re-sliced to `n`, so that the loops carry no bounds checks; the
+        // arithmetic is the textbook order of Hairer's DOPRI5, operation for operation.
         let (t, n) = (self.t, self.n);
-        let y = &self.y;
+        let y = &self.y[..n];
         let [k1, k2, k3, k4, k5, k6, k7] = &mut self.k;
-        let yt = &mut self.ytmp;
+        let (k1, k2, k3, k4, k5, k6, k7) = (
+            &mut k1[..n],
+            &mut k2[..n],
+            &mut k3[..n],
+            &mut k4[..n],
+            &mut k5[..n],
+            &mut k6[..n],
+            &mut k7[..n],
+        );
+        let yt = &mut self.ytmp[..n];
         for i in 0..n {
             yt[i] = y[i] + h * A21 * k1[i];
         }
@@ -492,7 +515,7 @@ impl<S: DynamicalSystem> Dopri5<S> {
                 y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
         }
         self.sys.rhs(t + h, yt, k6);
-        let yn = &mut self.ynew;
+        let yn = &mut self.ynew[..n];
         for i in 0..n {
             yn[i] =
                 y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
@@ -508,10 +531,11 @@ impl<S: DynamicalSystem> Dopri5<S> {
 
     fn error_norm(&self) -> f64 {
         let m = self.opts.error_components.unwrap_or(self.n).min(self.n);
+        let (atol, rtol) = (self.opts.atol, self.opts.rtol);
         let mut sum = 0.0;
-        for i in 0..m {
-            let sk = self.opts.atol + self.opts.rtol * self.y[i].abs().max(self.ynew[i].abs());
-            let e = self.ytmp[i] / sk;
+        for ((&y, &yn), &err) in self.y[..m].iter().zip(&self.ynew[..m]).zip(&self.ytmp[..m]) {
+            let sk = atol + rtol * y.abs().max(yn.abs());
+            let e = err / sk;
             sum += e * e;
         }
         let Some(c) = self.companions else {
@@ -546,19 +570,30 @@ impl<S: DynamicalSystem> Dopri5<S> {
     fn accept(&mut self, h: f64, hits_stop: bool) {
         let n = self.n;
         let [k1, _, k3, k4, k5, k6, k7] = &self.k;
+        let (k1, k3, k4, k5, k6, k7) = (&k1[..n], &k3[..n], &k4[..n], &k5[..n], &k6[..n], &k7[..n]);
         let [c0, c1, c2, c3, c4] = &mut self.cont;
+        let (c0, c1, c2, c3, c4) = (
+            &mut c0[..n],
+            &mut c1[..n],
+            &mut c2[..n],
+            &mut c3[..n],
+            &mut c4[..n],
+        );
+        let (y, ynew) = (&self.y[..n], &self.ynew[..n]);
         for i in 0..n {
-            let ydiff = self.ynew[i] - self.y[i];
+            let ydiff = ynew[i] - y[i];
             let bspl = h * k1[i] - ydiff;
-            c0[i] = self.y[i];
+            c0[i] = y[i];
             c1[i] = ydiff;
             c2[i] = bspl;
             c3[i] = ydiff - h * k7[i] - bspl;
             c4[i] =
                 h * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i]);
         }
-        self.y_prev.copy_from_slice(&self.y);
-        self.y.copy_from_slice(&self.ynew);
+        // y_prev ← y ← ynew by swapping the buffers (ynew's old contents are overwritten
+        // by the next step's stages before anything reads them).
+        std::mem::swap(&mut self.y_prev, &mut self.y);
+        std::mem::swap(&mut self.y, &mut self.ynew);
         self.t_prev = self.t;
         self.t = if hits_stop { self.t_stop } else { self.t + h };
         self.h_last = h;
