@@ -3,8 +3,8 @@
 # 60, EIGF 60 with the default and a coarse search, MEPE 60), Table 3 (kriging, SVR, RBF
 # network and MLP on 20-200 one-shot TPLHD samples, plus the MLP trained MATLAB's way) and
 # the classification rows on P1-P5 at the paper's budgets (MiVor with the authors' and the
-# literal crowding rule, the guided MiVor, the default mivor-guided-u and the class-balanced
-# SUR), every study repeated (default 20 seeds, as the paper averages). Scores use the reference sets
+# literal crowding rule, the guided MiVor, mivor-guided-u, the default mivor-guided-uv and the
+# class-balanced SUR), every study repeated (default 20 seeds, as the paper averages). Scores use the reference sets
 # shipped in data/reference. The analysis of the differences (docs/reproduction-notes.md)
 # is appended; after editing it, `coordinator paper --render-only` re-renders the report.
 # Writes ${OUT:-results/paper}/REPORT.md (our figures beside the paper's, verdicts, timings,

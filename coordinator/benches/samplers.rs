@@ -89,6 +89,7 @@ fn benches(c: &mut Criterion) {
     let mut g = c.benchmark_group("classification_proposal");
     g.sample_size(10);
     for kind in [
+        SamplerKind::GuidedMiVorUv,
         SamplerKind::GuidedMiVorU,
         SamplerKind::GuidedMiVor,
         SamplerKind::U,

@@ -100,7 +100,12 @@ const fn row(name: &'static str, kind: SamplerKind, crowding: Crowding) -> Bench
 }
 
 /// The samplers of the benchmark, by their row names.
-pub const SAMPLERS: [BenchSampler; 10] = [
+pub const SAMPLERS: [BenchSampler; 11] = [
+    row(
+        "mivor-guided-uv",
+        SamplerKind::GuidedMiVorUv,
+        Crowding::Authors,
+    ),
     row(
         "mivor-guided-u",
         SamplerKind::GuidedMiVorU,
@@ -464,7 +469,7 @@ mod tests {
         }
         // The 1.9 % disc that no initial point hits: MiVor's exploration finds it.
         let p = BenchProblem::analytic(&SMALL_BUMP, 10, 60).unwrap();
-        for name in ["mivor", "mivor-guided", "mivor-guided-u"] {
+        for name in ["mivor", "mivor-guided", "mivor-guided-u", "mivor-guided-uv"] {
             let m = run_one(&p, by_name(name), 1, 50, &pts).unwrap();
             assert!(m.curve.last().unwrap().positive > 0.5, "{name}: {m:?}");
         }

@@ -82,3 +82,43 @@ fn initial_phase_and_input_errors() {
     assert!(s.surrogate().model().is_some());
     assert_eq!(s.propose(2, &[]).expect("adaptive").len(), 2);
 }
+
+/// A 1-D level set with several windows: `sin(12 x) + 0.3` on `[0, 1]`.
+const WINDOWS_1D: TestFunction = TestFunction {
+    name: "windows-1d",
+    lower: &[0.0],
+    upper: &[1.0],
+    f: |x| (12.0 * x[0]).sin() + 0.3,
+};
+
+/// `mivor-guided-uv` (the default) is `mivor-guided-u` step for step in one input, where
+/// the variance step stays; in two inputs it takes no variance step — each goes to U — where
+/// `mivor-guided-u` takes some.
+#[test]
+fn the_default_sends_variance_steps_to_u_in_two_or_more_inputs() {
+    use coordinator::sampling::AdaptiveSampler;
+    let run = |f: &TestFunction, kind: SamplerKind, budget: usize| {
+        let mut cfg = SamplerConfig::new(kind, f.lower, f.upper, budget);
+        cfg.seed = 3;
+        cfg.initial = 6;
+        let mut s = AdaptiveSampler::new(&cfg.validate().expect("config")).expect("sampler");
+        drive(&mut s, f, budget, Workers::Synchronous(1), 1).expect("study");
+        s
+    };
+    let u = run(&WINDOWS_1D, SamplerKind::GuidedMiVorU, 25);
+    let uv = run(&WINDOWS_1D, SamplerKind::GuidedMiVorUv, 25);
+    assert_eq!(u.samples(), uv.samples());
+    let (_, s1) = u.mivor_state().unwrap();
+    assert!(s1.variance > 0, "no variance step to keep: {s1:?}");
+    let (_, stats) = uv.mivor_state().unwrap();
+    assert_eq!((stats.variance, stats.guided_variance), (s1.variance, 0));
+    let u = run(&TANH_FRONT, SamplerKind::GuidedMiVorU, 40);
+    let uv = run(&TANH_FRONT, SamplerKind::GuidedMiVorUv, 40);
+    let (_, su) = u.mivor_state().unwrap();
+    let (_, suv) = uv.mivor_state().unwrap();
+    assert!(su.variance > 0, "{su:?}");
+    assert_eq!(su.guided_variance, 0, "{su:?}");
+    assert_eq!(suv.variance, 0, "{suv:?}");
+    assert!(suv.guided_variance > 0, "{suv:?}");
+    assert_ne!(u.samples(), uv.samples());
+}

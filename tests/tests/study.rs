@@ -313,7 +313,7 @@ fn paper_reproduction_of_one_part_reports_and_resumes() {
     ];
     let err = wait_ok(
         coordinator(&study, &args).spawn().unwrap(),
-        Duration::from_secs(240),
+        Duration::from_secs(360),
     );
     assert!(err.contains("35 evaluated now"), "{err}");
     let report = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
@@ -323,10 +323,11 @@ fn paper_reproduction_of_one_part_reports_and_resumes() {
         report.contains("| P1, literal crowding | 5 | 35 | 1 |"),
         "{report}"
     );
-    // The project's samplers beside the paper's: the former default, today's, SUR.
+    // The project's samplers beside the paper's: the former defaults, today's, SUR.
     for label in [
         "P1, guided MiVor (radial Matérn 3/2; the default until issue 27)",
-        "P1, guided MiVor with U (radial Matérn 3/2; the default since issue 27)",
+        "P1, guided MiVor, crowded points to U (radial Matérn 3/2)",
+        "P1, guided MiVor, crowded points and variance steps to U (radial Matérn 3/2; the default since issue 27)",
         "P1, SUR, class-balanced (radial Matérn 3/2)",
     ] {
         assert!(
@@ -422,17 +423,22 @@ fn paper_reproduction_of_one_part_reports_and_resumes() {
     assert!(err.contains("35 evaluated now"), "{err}");
     let report = std::fs::read_to_string(part.join("REPORT.md")).unwrap();
     assert!(
-        report.contains("| P1, guided MiVor with U (radial Matérn 3/2; the default since issue 27) | 5 | 35 | 1 |"),
+        report.contains("| P1, guided MiVor, crowded points and variance steps to U (radial Matérn 3/2; the default since issue 27) | 5 | 35 | 1 |"),
         "{report}"
     );
     assert!(!report.contains("| P1 | 5 | 35 | 1 |"), "{report}");
-    assert!(report.contains("guided MiVor with U samples"), "{report}");
+    assert!(
+        report.contains("the default guided MiVor samples"),
+        "{report}"
+    );
     assert!(part.join("figures/p1-lle-curve.png").exists());
 
     // A journal of other settings where a row's study belongs (the guided MiVor's, cut to its
     // start record, in the default row's place) is refused before it is resumed: named by
     // the setting that differs, nothing evaluated, the journal as it was.
-    let swap = study.path("swap").join("classification/P1-guided-u/rep-01");
+    let swap = study
+        .path("swap")
+        .join("classification/P1-guided-uv/rep-01");
     std::fs::create_dir_all(&swap).unwrap();
     let guided =
         std::fs::read_to_string(out.join("classification/P1-guided/rep-01/journal.jsonl")).unwrap();

@@ -34,14 +34,15 @@ pub struct BenchArgs {
         default_value = "P1,P2,P3,P4,P5,small-bump,two-bumps,tanh-front"
     )]
     problems: Vec<String>,
-    /// Samplers: mivor-guided-u (the default classification sampler), mivor-guided (its
-    /// version before issue 27: crowded points to EFF), mivor (the paper's,
-    /// authors' crowding), mivor-spec (literal crowding), u, eff, straddle, sur,
+    /// Samplers: mivor-guided-uv (the default classification sampler), mivor-guided-u (the
+    /// same with the cell's variance point where a class-1 cell has no class-2 neighbour),
+    /// mivor-guided (the default before issue 27: crowded points to EFF), mivor (the
+    /// paper's, authors' crowding), mivor-spec (literal crowding), u, eff, straddle, sur,
     /// sur-balanced, lhs.
     #[arg(
         long,
         value_delimiter = ',',
-        default_value = "mivor-guided-u,mivor-guided,mivor,mivor-spec,u,eff,straddle,sur,sur-balanced,lhs"
+        default_value = "mivor-guided-uv,mivor-guided-u,mivor-guided,mivor,mivor-spec,u,eff,straddle,sur,sur-balanced,lhs"
     )]
     samplers: Vec<String>,
     /// Seeds of every sampler: N of them from --first-seed on (identical initial designs
@@ -428,7 +429,8 @@ fn summarise(
         "Where the adaptive samples go: median distance (normalised) of the samples after the \
          initial design to the reference class boundary, mean over seeds; for MiVor also the \
          shares of its steps that explored (MIPT), exploited toward the other class, took the \
-         cell's variance point, were crowded, or (guided MiVor) took a global contour step.\n"
+         cell's variance point, were crowded, or (guided MiVor) took a global contour step \
+         (in brackets: of these, in place of a variance step).\n"
     );
     header(&mut s, "sampler", problems, false);
     for b in samplers {
@@ -440,27 +442,29 @@ fn summarise(
             let tot = runs
                 .iter()
                 .filter_map(|r| r.moves)
-                .fold([0usize; 5], |a, m| {
+                .fold([0usize; 6], |a, m| {
                     [
                         a[0] + m.explore,
                         a[1] + m.boundary,
                         a[2] + m.variance,
                         a[3] + m.crowded,
                         a[4] + m.guided,
+                        a[5] + m.guided_variance,
                     ]
                 });
-            let n: usize = tot.iter().sum();
+            let n: usize = tot[..5].iter().sum();
             if n > 0 {
                 let pc = |k: usize| 100.0 * tot[k] as f64 / n as f64;
                 let _ = write!(
                     s,
                     " (explore {:.0} %, boundary {:.0} %, variance {:.0} %, crowded {:.0} %, \
-                     guided {:.0} %)",
+                     guided {:.0} % [{:.0} %])",
                     pc(0),
                     pc(1),
                     pc(2),
                     pc(3),
-                    pc(4)
+                    pc(4),
+                    pc(5)
                 );
             }
             s.push_str(" |");

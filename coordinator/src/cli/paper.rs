@@ -45,10 +45,18 @@ const PARTS: [&str; 7] = ["table2", "table3", "P1", "P2", "P3", "P4", "P5"];
 
 /// Rows of each classification part, in the order they run: the paper's MiVor with the
 /// authors' and the literal crowding rule (the paper's model, the product Matérn 3/2), the
-/// guided MiVor (the default until issue 27), the default since issue 27 (the guided MiVor
-/// with U for crowded points) and the class-balanced SUR (these three with the studies'
-/// kernel).
-const ROWS: [&str; 5] = ["paper", "literal", "guided", "default", "sur-balanced"];
+/// guided MiVor (the default until issue 27), the guided MiVor with U for crowded points
+/// (`mivor-guided-u`), the default since issue 27 (`mivor-guided-uv`: U for crowded points
+/// and, in two or more inputs, for the variance step) and the class-balanced SUR (these
+/// four with the studies' kernel and length-scale floor).
+const ROWS: [&str; 6] = [
+    "paper",
+    "literal",
+    "guided",
+    "guided-u",
+    "default",
+    "sur-balanced",
+];
 
 /// Arguments of `coordinator paper`.
 #[derive(Debug, Args)]
@@ -70,12 +78,13 @@ pub struct PaperArgs {
     only: Vec<String>,
     /// Rows of the classification parts, comma-separated: paper (MiVor, the authors'
     /// crowding rule), literal (MiVor, the method description's rule), guided (the guided
-    /// MiVor, the default until issue 27), default (the default classification sampler,
-    /// mivor-guided-u), sur-balanced (stepwise uncertainty reduction, class-balanced).
+    /// MiVor, the default until issue 27), guided-u (mivor-guided-u: crowded points to U),
+    /// default (the default classification sampler, mivor-guided-uv: crowded points and
+    /// variance steps to U), sur-balanced (stepwise uncertainty reduction, class-balanced).
     #[arg(
         long,
         value_delimiter = ',',
-        default_value = "paper,literal,guided,default,sur-balanced"
+        default_value = "paper,literal,guided,guided-u,default,sur-balanced"
     )]
     rows: Vec<String>,
     /// Only render REPORT.md again from the saved results (reproduction.json) and the
@@ -480,13 +489,24 @@ fn row_setup(row: &str, name: &str, p0: &Problem) -> RowSetup {
             format!("{name}, guided MiVor (radial Matérn 3/2; the default until issue 27)"),
             "guided MiVor",
         ),
-        "default" => (
+        "guided-u" => (
             SamplerKind::GuidedMiVorU,
             Crowding::Authors,
             p0.kernel,
             "-guided-u",
-            format!("{name}, guided MiVor with U (radial Matérn 3/2; the default since issue 27)"),
-            "guided MiVor with U",
+            format!("{name}, guided MiVor, crowded points to U (radial Matérn 3/2)"),
+            "guided MiVor, crowded to U",
+        ),
+        "default" => (
+            SamplerKind::GuidedMiVorUv,
+            Crowding::Authors,
+            p0.kernel,
+            "-guided-uv",
+            format!(
+                "{name}, guided MiVor, crowded points and variance steps to U (radial Matérn \
+                 3/2; the default since issue 27)"
+            ),
+            "the default guided MiVor",
         ),
         "sur-balanced" => (
             SamplerKind::SurBalanced,

@@ -9,8 +9,8 @@ pub struct RunStudyArgs {
     /// Problem preset (P0-P5) or a TOML problem file.
     #[arg(long, default_value = "P1")]
     problem: String,
-    /// Sampler: mivor-guided-u (the default for LLE problems), mivor-guided (before issue
-    /// 27), mivor (the paper's), u, eff,
+    /// Sampler: mivor-guided-uv (the default for LLE problems), mivor-guided-u (without the
+    /// variance step to U), mivor-guided (before issue 27), mivor (the paper's), u, eff,
     /// straddle, sur, sur-balanced (classification; sur: stepwise uncertainty reduction);
     /// eigf, mepe (regression); tplhd or random (one-shot)
     /// [default: the problem's].

@@ -235,7 +235,7 @@ impl Problem {
             base: RawParams::default(),
             eval: default_eval(qoi),
             sampler: match qoi {
-                Qoi::Lle | Qoi::Model => SamplerKind::GuidedMiVorU,
+                Qoi::Lle | Qoi::Model => SamplerKind::GuidedMiVorUv,
                 Qoi::StickingTime => SamplerKind::Eigf,
             },
             budget: 50,
@@ -269,7 +269,7 @@ impl Problem {
         let mut p = Self::defaults(Qoi::Model);
         p.name = file.spec.name.clone();
         p.sampler = match classify_at {
-            Some(_) => SamplerKind::GuidedMiVorU,
+            Some(_) => SamplerKind::GuidedMiVorUv,
             None => SamplerKind::Eigf,
         };
         p.reference_size = 5000 * file.vary.len().clamp(1, 3);
@@ -992,7 +992,7 @@ mod tests {
         assert_eq!((p.lower(), p.upper()), (vec![0.0, -1.0], vec![1.0, 1.0]));
         assert_eq!(
             (p.sampler, p.budget, p.name.as_str()),
-            (SamplerKind::GuidedMiVorU, 20, "a")
+            (SamplerKind::GuidedMiVorUv, 20, "a")
         );
         let m = p.model.as_ref().unwrap();
         assert_eq!(m.file.vector(&[0.25, 0.5]), vec![0.25, 0.5, 2.0]);

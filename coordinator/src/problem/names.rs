@@ -122,6 +122,7 @@ mod tests {
             SamplerKind::MiVor,
             SamplerKind::GuidedMiVor,
             SamplerKind::GuidedMiVorU,
+            SamplerKind::GuidedMiVorUv,
             SamplerKind::U,
             SamplerKind::Eff,
             SamplerKind::Straddle,

@@ -398,7 +398,8 @@ mod tests {
         let fixture = include_str!("../../tests/fixtures/journal-p1-format1.jsonl");
         let start: Value = serde_json::from_str(fixture.lines().next().unwrap()).unwrap();
         let p = problem_from_json(&start["problem"]).unwrap();
-        // The preset of that time: issue 27 made `mivor-guided-u` the default sampler.
+        // The preset of that time: issue 27 made `mivor-guided-u`, then `mivor-guided-uv`,
+        // the default sampler.
         let mut then = crate::problem::preset("P1").unwrap();
         then.sampler = crate::sampling::SamplerKind::GuidedMiVor;
         // (Its length-scale bounds are the paper's, as the floor's default has them in one

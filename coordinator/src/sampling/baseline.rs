@@ -33,6 +33,7 @@ impl OneShotSampler {
             | SamplerKind::MiVor
             | SamplerKind::GuidedMiVor
             | SamplerKind::GuidedMiVorU
+            | SamplerKind::GuidedMiVorUv
             | SamplerKind::U
             | SamplerKind::Eff
             | SamplerKind::Straddle

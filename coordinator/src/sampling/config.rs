@@ -20,9 +20,14 @@ pub enum SamplerKind {
     #[serde(rename = "mivor-guided")]
     GuidedMiVor,
     /// The guided MiVor with a crowded point sent to the global U maximiser instead of EFF's
-    /// (issue 27), the default classification sampler.
+    /// (issue 27).
     #[serde(rename = "mivor-guided-u")]
     GuidedMiVorU,
+    /// `mivor-guided-u` whose variance step (a class-1 cell without a class-2 neighbour) is
+    /// the global U maximiser too, in two or more inputs (issue 27), the default
+    /// classification sampler.
+    #[serde(rename = "mivor-guided-uv")]
+    GuidedMiVorUv,
     /// The U function of AK-MCS (Echard, Gayton & Lemaire 2011), classification.
     U,
     /// Expected feasibility function (Bichon et al. 2008), classification.
@@ -114,6 +119,7 @@ impl SamplerKind {
             SamplerKind::MiVor
                 | SamplerKind::GuidedMiVor
                 | SamplerKind::GuidedMiVorU
+                | SamplerKind::GuidedMiVorUv
                 | SamplerKind::U
                 | SamplerKind::Eff
                 | SamplerKind::Straddle
@@ -283,6 +289,7 @@ impl SamplerConfig {
                 | SamplerKind::MiVor
                 | SamplerKind::GuidedMiVor
                 | SamplerKind::GuidedMiVorU
+                | SamplerKind::GuidedMiVorUv
                 | SamplerKind::U
                 | SamplerKind::Eff
                 | SamplerKind::Straddle
@@ -397,6 +404,7 @@ impl ValidSamplerConfig {
             | SamplerKind::MiVor
             | SamplerKind::GuidedMiVor
             | SamplerKind::GuidedMiVorU
+            | SamplerKind::GuidedMiVorUv
             | SamplerKind::U
             | SamplerKind::Eff
             | SamplerKind::Straddle

@@ -10,8 +10,11 @@
 //!   Bichon et al. 2008) instead of the point nearest to the class-2 neighbour: the kriging's
 //!   estimate of the boundary rather than the Voronoi face;
 //! - a crowded point is replaced by the global EFF maximiser instead of MIPT — or, in
-//!   `mivor-guided-u` (the default since issue 27, [`MiVor::crowded_by`]), by the global U
-//!   maximiser.
+//!   `mivor-guided-u` (issue 27, [`MiVor::crowded_by`]) and `mivor-guided-uv`, by the
+//!   global U maximiser;
+//! - in `mivor-guided-uv` (the default since issue 27, [`MiVor::variance_by`]), in two or
+//!   more inputs, the variance step (a class-1 cell with no class-2 sample among its `2d`
+//!   nearest) is the global U maximiser too, instead of the cell's largest-variance point.
 //!
 //! docs/classification-sampling.md gives the measurements behind each choice.
 
@@ -37,7 +40,8 @@ pub enum MiVorMove {
     /// The exploitation point was crowded (or too close to a sample): MIPT instead.
     Crowded,
     /// Guided MiVor only: a global contour step (straddle while no class-1 sample exists,
-    /// EFF in place of a crowded point).
+    /// EFF — U in `mivor-guided-u` and `mivor-guided-uv` — in place of a crowded point, and
+    /// in `mivor-guided-uv` U in place of the variance step).
     Guided,
 }
 
@@ -54,6 +58,9 @@ pub struct MiVorStats {
     pub crowded: usize,
     /// [`MiVorMove::Guided`] steps.
     pub guided: usize,
+    /// Of the [`MiVorMove::Guided`] steps, those taken in place of a variance step
+    /// (`mivor-guided-uv` in two or more inputs).
+    pub guided_variance: usize,
 }
 
 /// A guided MiVor's global contour step: the maximiser of the rule on the current model
@@ -68,6 +75,8 @@ pub(crate) struct MiVor {
     settings: MiVorSettings,
     /// The rule a guided MiVor asks its guide for in place of a crowded point.
     crowded_rule: ContourRule,
+    /// The rule a guided MiVor asks its guide for in place of the variance step, if any.
+    variance_rule: Option<ContourRule>,
     pub(crate) stats: MiVorStats,
 }
 
@@ -77,6 +86,7 @@ impl MiVor {
             eps: settings.exploration_rate,
             settings,
             crowded_rule: ContourRule::Eff,
+            variance_rule: None,
             stats: MiVorStats::default(),
         }
     }
@@ -86,6 +96,16 @@ impl MiVor {
     pub(crate) fn crowded_by(self, rule: ContourRule) -> Self {
         Self {
             crowded_rule: rule,
+            ..self
+        }
+    }
+
+    /// The same with a guided step of `rule` in place of the variance step (the chosen
+    /// class-1 cell has no class-2 sample among its `2d` nearest): `mivor-guided-uv` takes U
+    /// in two or more inputs. Without a guide the variance step stays.
+    pub(crate) fn variance_by(self, rule: ContourRule) -> Self {
+        Self {
+            variance_rule: Some(rule),
             ..self
         }
     }
@@ -177,10 +197,17 @@ impl MiVor {
                     .unwrap_or(cell[0]);
                 (mc[best * d..(best + 1) * d].to_vec(), MiVorMove::Boundary)
             }
-            None => (
-                best_in_cell(model, &mc, &cell, |_, var| var)?,
-                MiVorMove::Variance,
-            ),
+            None => {
+                if let (Some(rule), Some(g)) = (self.variance_rule, guide.as_deref_mut()) {
+                    self.stats.guided += 1;
+                    self.stats.guided_variance += 1;
+                    return Ok((g(rule, rng)?, MiVorMove::Guided));
+                }
+                (
+                    best_in_cell(model, &mc, &cell, |_, var| var)?,
+                    MiVorMove::Variance,
+                )
+            }
         };
         if self.crowded(xs, d, &point, min_separation) {
             if let Some(g) = guide {
@@ -360,5 +387,86 @@ mod tests {
         }
         assert_eq!(mu.stats.guided, 1, "{:?}", mu.stats);
         assert_eq!(*calls.borrow(), [ContourRule::U]);
+    }
+
+    /// `variance_by`: where the chosen class-1 cell has no class-2 sample among its `2d`
+    /// nearest, the plain guided MiVor takes the cell's largest-variance point and a MiVor
+    /// with `variance_by(U)` asks its guide for U instead (its crowded steps keep their own
+    /// rule, EFF here, so that the two can be told apart); steps with a class-2 neighbour stay
+    /// in-cell boundary steps.
+    #[test]
+    fn the_variance_step_goes_to_the_guide() {
+        // Class 1 except the two samples nearest to the corner (0, 0): some class-1 cells
+        // have a class-2 sample among their 4 nearest, most do not.
+        let dom = Domain::unit(2).unwrap();
+        let design = crate::tplhd::tplhd(20, &[0.0, 0.0], &[1.0, 1.0]).unwrap();
+        let mut by_corner: Vec<usize> = (0..design.len()).collect();
+        let r = |p: &[f64]| p[0] * p[0] + p[1] * p[1];
+        by_corner.sort_by(|&a, &b| r(&design[a]).total_cmp(&r(&design[b])));
+        let x: Vec<f64> = design.iter().flatten().copied().collect();
+        let y: Vec<f64> = (0..design.len())
+            .map(|i| {
+                if by_corner[..2].contains(&i) {
+                    -1.0
+                } else {
+                    1.0 + design[i][0]
+                }
+            })
+            .collect();
+        let h = Hyperparameters::new(vec![0.3, 0.3]).unwrap();
+        let model =
+            Kriging::with_hyperparameters(&dom, &x, &y, Kernel::Matern32, &h, Nugget::default())
+                .unwrap();
+        let calls = std::cell::RefCell::new(Vec::new());
+        let mut guide = |rule: ContourRule, _: &mut ChaCha8Rng| {
+            calls.borrow_mut().push(rule);
+            Ok(vec![0.5, 0.5])
+        };
+        let settings = MiVorSettings {
+            exploration_rate: 0.0,
+            ..MiVorSettings::default()
+        };
+        let run = |model: &Kriging, mv: &mut MiVor, guide: &mut Guide<'_, ChaCha8Rng>| {
+            let mut rng = ChaCha8Rng::seed_from_u64(9);
+            (0..40)
+                .map(|_| mv.pick(model, 1e-3, &mut rng, Some(&mut *guide)).unwrap())
+                .collect::<Vec<_>>()
+        };
+        let mut plain = MiVor::new(settings);
+        run(&model, &mut plain, &mut guide);
+        assert!(plain.stats.variance > 0, "{:?}", plain.stats);
+        let plain_calls = calls.borrow().len();
+        assert!(calls.borrow().iter().all(|&r| r == ContourRule::Eff));
+        let mut uv = MiVor::new(settings).variance_by(ContourRule::U);
+        calls.borrow_mut().clear();
+        let picks = run(&model, &mut uv, &mut guide);
+        // The guide ignores the random stream, so both runs draw the same cells: every
+        // variance step of the plain run is a guided U step here, the rest alike.
+        assert_eq!(uv.stats.variance, 0, "{:?}", uv.stats);
+        assert_eq!(uv.stats.guided_variance, plain.stats.variance);
+        assert_eq!(uv.stats.guided, plain.stats.guided + plain.stats.variance);
+        assert_eq!(uv.stats.boundary, plain.stats.boundary);
+        let count = |rule| calls.borrow().iter().filter(|&&r| r == rule).count();
+        assert_eq!(count(ContourRule::U), plain.stats.variance);
+        assert_eq!(count(ContourRule::Eff), plain_calls);
+        assert!(picks.contains(&(vec![0.5, 0.5], MiVorMove::Guided)));
+        // Where the chosen cells have class-2 neighbours (the disc's rim) nothing changes:
+        // the same boundary steps, point for point.
+        let disc = disc_model();
+        let mut plain = MiVor::new(settings);
+        let mut uv = MiVor::new(settings).variance_by(ContourRule::U);
+        let a = run(&disc, &mut plain, &mut guide);
+        let b = run(&disc, &mut uv, &mut guide);
+        assert!(plain.stats.boundary > 0, "{:?}", plain.stats);
+        assert_eq!(a, b);
+        assert_eq!(plain.stats, uv.stats);
+        // Without a guide the variance step stays.
+        let mut unguided = MiVor::new(settings).variance_by(ContourRule::U);
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for _ in 0..40 {
+            unguided.pick(&model, 1e-3, &mut rng, None).unwrap();
+        }
+        assert!(unguided.stats.variance > 0, "{:?}", unguided.stats);
+        assert_eq!(unguided.stats.guided, 0);
     }
 }
