@@ -748,15 +748,39 @@ fn command_line(a: &PaperArgs, parts: &[&str], rows: &[&str]) -> String {
     c
 }
 
+/// `git describe --always --dirty` (tags excluded) in `dir` (the working directory if `None`): the
+/// commit, `-dirty` when tracked files differ from it; `None` outside a repository or
+/// without git.
+fn git_describe(dir: Option<&std::path::Path>) -> Option<String> {
+    let mut c = std::process::Command::new("git");
+    if let Some(d) = dir {
+        c.arg("-C").arg(d);
+    }
+    // `--exclude '*'`: never a tag's name, always the abbreviated commit.
+    c.args([
+        "describe",
+        "--always",
+        "--dirty",
+        "--abbrev=7",
+        "--exclude=*",
+    ])
+    .output()
+    .ok()
+    .filter(|o| o.status.success())
+    .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_owned())
+    .filter(|s| !s.is_empty())
+}
+
+/// The commit of the repository the running executable lives in (`target/release` of a
+/// checkout), or else of the working directory's.
+fn build_commit() -> Option<String> {
+    let exe = std::env::current_exe().ok();
+    git_describe(exe.as_deref().and_then(std::path::Path::parent)).or_else(|| git_describe(None))
+}
+
 /// Commit, machine and date of the run.
 fn provenance() -> String {
-    let commit = std::process::Command::new("git")
-        .args(["rev-parse", "--short", "HEAD"])
-        .output()
-        .ok()
-        .filter(|o| o.status.success())
-        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_owned())
-        .unwrap_or_else(|| "unknown commit".into());
+    let commit = build_commit().unwrap_or_else(|| "unknown commit".into());
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|t| {
@@ -790,7 +814,10 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
 
 #[cfg(test)]
 mod tests {
-    use super::{civil_from_days, refuse_to_drop_results, row_setup, RESULTS, ROWS};
+    use super::{
+        build_commit, civil_from_days, git_describe, refuse_to_drop_results, row_setup, RESULTS,
+        ROWS,
+    };
     use crate::paper::{ClassRow, RegressionRow, Reproduction};
 
     /// The paper's rows run the paper's model — product Matérn 3/2, the paper's length-scale
@@ -804,6 +831,38 @@ mod tests {
             assert_eq!(s.floor, paper.then_some(0.0), "{row}");
             assert_eq!(s.kernel == crate::kriging::Kernel::Matern32, paper, "{row}");
         }
+    }
+
+    /// The report names the commit of the checkout the executable lies in (a test binary
+    /// lies in this repository's `target/`), marked `-dirty` if the tree differs, whatever
+    /// the working directory; outside a repository there is none.
+    #[test]
+    fn the_build_commit_is_found_from_the_executable() {
+        let head = std::process::Command::new("git")
+            .args([
+                "-C",
+                env!("CARGO_MANIFEST_DIR"),
+                "rev-parse",
+                "--short=7",
+                "HEAD",
+            ])
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_owned());
+        // Without git (a source archive) there is nothing to find, and nothing to check.
+        let Some(head) = head else { return };
+        let exe = std::env::current_exe().unwrap();
+        let got = git_describe(exe.parent()).expect("a commit");
+        assert!(
+            got == head || got == format!("{head}-dirty"),
+            "{got} against HEAD {head}"
+        );
+        assert_eq!(build_commit(), Some(got));
+        let outside = std::env::temp_dir().join(format!("no-repo-{}", std::process::id()));
+        std::fs::create_dir_all(&outside).unwrap();
+        assert_eq!(git_describe(Some(&outside)), None);
+        std::fs::remove_dir_all(&outside).unwrap();
     }
 
     /// The message of a usage error (exit code 2); panics on any other error.
