@@ -204,9 +204,9 @@ pub struct Dopri5<S> {
     ynew: Vec<f64>,
     /// Dense-output coefficients of the last accepted step.
     cont: [Vec<f64>; 5],
-    fac_old: f64,
-    /// `ln(fac_old)`, kept from the step that set it (the logarithm of the error norm was
-    /// taken there already): `pow_positive(fac_old, β)` is `exp(β ln fac_old)` bit for bit.
+    /// `ln(fac_old)` of Hairer's controller, `fac_old = max(err, 1e-4)` of the last accepted
+    /// step, kept as its logarithm (taken there already): `pow_positive(fac_old, β)` is
+    /// `exp(β ln fac_old)` bit for bit.
     ln_fac_old: f64,
     last_rejected: bool,
     stats: Stats,
@@ -248,7 +248,6 @@ impl<S: DynamicalSystem> Dopri5<S> {
             ytmp: v(),
             ynew: v(),
             cont: [y0.to_vec(), v(), v(), v(), v()],
-            fac_old: 1e-4,
             ln_fac_old: crate::elementary::ln(1e-4),
             last_rejected: false,
             stats: Stats::default(),
@@ -393,11 +392,10 @@ impl<S: DynamicalSystem> Dopri5<S> {
                 if self.last_rejected {
                     h_new = h_new.min(h);
                 }
-                self.fac_old = err.max(1e-4);
-                self.ln_fac_old = if self.fac_old == err {
+                self.ln_fac_old = if err >= 1e-4 {
                     ln_err
                 } else {
-                    crate::elementary::ln(self.fac_old)
+                    crate::elementary::ln(1e-4)
                 };
                 self.accept(h, hits_stop);
                 self.h = h_new;

@@ -372,23 +372,27 @@ fn paper_reproduction_of_one_part_reports_and_resumes() {
         );
     }
 
-    // Some rows into the directory of all five would rewrite its report with those alone:
+    // P1's default row alone, one repeat, into `dir` (waited for).
+    let default_row_into = |dir: &std::path::Path| {
+        run(
+            "coordinator",
+            &[
+                "paper",
+                "--only",
+                "P1",
+                "--rows",
+                "default",
+                "--repeats",
+                "1",
+                "--out",
+                dir.to_str().unwrap(),
+            ],
+        )
+    };
+    // Some rows into the directory of all six would rewrite its report with those alone:
     // refused, naming what it would drop, and nothing changes.
     let saved = std::fs::read_to_string(out.join("reproduction.json")).unwrap();
-    let o = run(
-        "coordinator",
-        &[
-            "paper",
-            "--only",
-            "P1",
-            "--rows",
-            "default",
-            "--repeats",
-            "1",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-    );
+    let o = default_row_into(&out);
     assert_eq!(o.status.code(), Some(2));
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(
@@ -444,20 +448,7 @@ fn paper_reproduction_of_one_part_reports_and_resumes() {
         std::fs::read_to_string(out.join("classification/P1-guided/rep-01/journal.jsonl")).unwrap();
     let start = format!("{}\n", guided.lines().next().unwrap());
     std::fs::write(swap.join("journal.jsonl"), &start).unwrap();
-    let o = run(
-        "coordinator",
-        &[
-            "paper",
-            "--only",
-            "P1",
-            "--rows",
-            "default",
-            "--repeats",
-            "1",
-            "--out",
-            study.path("swap").to_str().unwrap(),
-        ],
-    );
+    let o = default_row_into(&study.path("swap"));
     let e = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{e}");
     assert!(

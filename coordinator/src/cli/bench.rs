@@ -430,7 +430,7 @@ fn summarise(
          initial design to the reference class boundary, mean over seeds; for MiVor also the \
          shares of its steps that explored (MIPT), exploited toward the other class, took the \
          cell's variance point, were crowded, or (guided MiVor) took a global contour step \
-         (in brackets: of these, in place of a variance step).\n"
+         (in brackets: the share of all steps that were such a step in place of a variance step).\n"
     );
     header(&mut s, "sampler", problems, false);
     for b in samplers {

@@ -74,22 +74,21 @@ impl AdaptiveSampler {
                 mivor: MiVor::new(raw.mivor),
                 guided: true,
             },
-            SamplerKind::GuidedMiVorU => Rule::MiVor {
-                mivor: MiVor::new(raw.mivor).crowded_by(ContourRule::U),
-                guided: true,
-            },
-            // In one input the variance step stays: sending it to U cost P1 2.2 and 3.1
-            // points in bench-classify (seeds 1–20 and 41–60; docs/classification-sampling.md).
-            SamplerKind::GuidedMiVorUv if raw.lower.len() < 2 => Rule::MiVor {
-                mivor: MiVor::new(raw.mivor).crowded_by(ContourRule::U),
-                guided: true,
-            },
-            SamplerKind::GuidedMiVorUv => Rule::MiVor {
-                mivor: MiVor::new(raw.mivor)
-                    .crowded_by(ContourRule::U)
-                    .variance_by(ContourRule::U),
-                guided: true,
-            },
+            SamplerKind::GuidedMiVorU | SamplerKind::GuidedMiVorUv => {
+                let mivor = MiVor::new(raw.mivor).crowded_by(ContourRule::U);
+                // In one input the variance step stays: sending it to U cost P1 2.2 and 3.1
+                // points in bench-classify (seeds 1–20 and 41–60;
+                // docs/classification-sampling.md).
+                let uv = raw.kind == SamplerKind::GuidedMiVorUv && raw.lower.len() >= 2;
+                Rule::MiVor {
+                    mivor: if uv {
+                        mivor.variance_by(ContourRule::U)
+                    } else {
+                        mivor
+                    },
+                    guided: true,
+                }
+            }
             SamplerKind::U => Rule::Contour(ContourRule::U),
             SamplerKind::Eff => Rule::Contour(ContourRule::Eff),
             SamplerKind::Straddle => Rule::Contour(ContourRule::Straddle),
